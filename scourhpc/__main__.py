@@ -1,0 +1,3 @@
+from scourhpc.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,153 @@
+"""Water-level gauges, pressure probes and the surge front, written to ``gauges.nc`` (CF-1.8)."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from scourhpc.io._netcdf import check_names, global_attrs, utc_now, write_dataset
+
+_HORIZONTAL = ("gauge_x", "gauge_y")
+_PROBE_AXES = ("probe_x", "probe_y", "probe_z")
+
+
+class GaugeWriter:
+    """Accumulate gauge samples in memory; ``flush()`` rewrites the whole file atomically.
+
+    Rewriting (instead of appending in place) means a crash mid-write never leaves a truncated file: the last
+    flushed ``gauges.nc`` stays valid. Vertical axis is last: 2-D is (x, y), 3-D is (x, y, z).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        scene_name: str,
+        version: str,
+        dim: int,
+        gauge_names: list[str],
+        gauge_xy: np.ndarray,
+        probe_names: list[str],
+        probe_xyz: np.ndarray,
+        has_front: bool,
+        attrs: dict[str, Any] | None = None,
+    ) -> None:
+        if dim not in (2, 3):
+            raise ValueError(f"GaugeWriter: dim must be 2 or 3, got {dim}")
+        self.path = os.fspath(path)
+        self.dim = dim
+        self.has_front = bool(has_front)
+        gauge_xy = np.asarray(gauge_xy, dtype=np.float64)
+        if dim == 2 and gauge_xy.ndim == 1:
+            gauge_xy = gauge_xy.reshape(-1, 1)
+        gauge_xy = gauge_xy.reshape(-1, dim - 1) if gauge_xy.size == 0 else gauge_xy
+        if gauge_xy.ndim != 2 or gauge_xy.shape[1] != dim - 1:
+            raise ValueError(
+                f"GaugeWriter: gauge_xy must have shape (n_gauge, {dim - 1}), got {gauge_xy.shape}"
+            )
+        probe_xyz = np.asarray(probe_xyz, dtype=np.float64)
+        probe_xyz = probe_xyz.reshape(-1, dim) if probe_xyz.size == 0 else probe_xyz
+        if probe_xyz.ndim != 2 or probe_xyz.shape[1] != dim:
+            raise ValueError(
+                f"GaugeWriter: probe_xyz must have shape (n_probe, {dim}), got {probe_xyz.shape}"
+            )
+        self.gauge_names = check_names("GaugeWriter gauges", gauge_names, gauge_xy.shape[0])
+        self.probe_names = check_names("GaugeWriter probes", probe_names, probe_xyz.shape[0])
+        self.gauge_xy = gauge_xy
+        self.probe_xyz = probe_xyz
+        self._attrs = global_attrs("gauges", scene_name, version, utc_now(), attrs)
+        self._time: list[float] = []
+        self._level: list[np.ndarray] = []
+        self._pressure: list[np.ndarray] = []
+        self._front: list[float] = []
+
+    @property
+    def n_samples(self) -> int:
+        return len(self._time)
+
+    def append(
+        self, time: float, water_level: np.ndarray, pressure: np.ndarray, front: float | None = None
+    ) -> None:
+        """Record one sample; ``front`` may be None (stored as NaN) and is ignored without a front."""
+        time = float(time)
+        if self._time and not time > self._time[-1]:
+            raise ValueError(f"GaugeWriter: time {time} s does not follow the last sample {self._time[-1]} s")
+        level = np.asarray(water_level, dtype=np.float64).reshape(-1)
+        if level.shape != (len(self.gauge_names),):
+            raise ValueError(
+                f"GaugeWriter: water_level has {level.size} values for {len(self.gauge_names)} gauges"
+            )
+        press = np.asarray(pressure, dtype=np.float64).reshape(-1)
+        if press.shape != (len(self.probe_names),):
+            raise ValueError(
+                f"GaugeWriter: pressure has {press.size} values for {len(self.probe_names)} probes"
+            )
+        self._time.append(time)
+        self._level.append(level.copy())
+        self._pressure.append(press.copy())
+        self._front.append(math.nan if front is None else float(front))
+
+    def dataset(self) -> xr.Dataset:
+        """The dataset that ``flush()`` writes (also handy for tests and in-memory analysis)."""
+        nt = len(self._time)
+        coords: dict[str, Any] = {
+            "time": (
+                "time",
+                np.asarray(self._time, dtype=np.float64),
+                {"units": "s", "long_name": "simulated time", "axis": "T"},
+            ),
+        }
+        data_vars: dict[str, Any] = {}
+        if self.gauge_names:
+            coords["gauge"] = (
+                "gauge",
+                np.asarray(self.gauge_names, dtype=str),
+                {"long_name": "water-level gauge name", "cf_role": "timeseries_id"},
+            )
+            for k in range(self.dim - 1):
+                coords[_HORIZONTAL[k]] = (
+                    "gauge",
+                    self.gauge_xy[:, k],
+                    {"units": "m", "long_name": f"gauge position along {'xy'[k]}"},
+                )
+            level = np.stack(self._level) if nt else np.empty((0, len(self.gauge_names)))
+            data_vars["water_level"] = (
+                ("time", "gauge"),
+                level,
+                {"units": "m", "long_name": "free-surface elevation at water-level gauge"},
+            )
+        if self.probe_names:
+            coords["probe"] = (
+                "probe",
+                np.asarray(self.probe_names, dtype=str),
+                {"long_name": "pressure probe name", "cf_role": "timeseries_id"},
+            )
+            for k in range(self.dim):
+                coords[_PROBE_AXES[k]] = (
+                    "probe",
+                    self.probe_xyz[:, k],
+                    {"units": "m", "long_name": f"probe position along {'xyz'[k]}"},
+                )
+            press = np.stack(self._pressure) if nt else np.empty((0, len(self.probe_names)))
+            data_vars["pressure"] = (
+                ("time", "probe"),
+                press,
+                {"units": "Pa", "long_name": "pressure at probe (Shepard-normalised SPH interpolation)"},
+            )
+        if self.has_front:
+            data_vars["front_position"] = (
+                "time",
+                np.asarray(self._front, dtype=np.float64),
+                {
+                    "units": "m",
+                    "long_name": "surge front position along x (liquid particles with neighbours)",
+                },
+            )
+        return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self._attrs))
+
+    def flush(self) -> None:
+        write_dataset(self.dataset(), self.path)

@@ -1,0 +1,93 @@
+"""Bed and free-surface profiles along the flume, written to ``profiles.nc`` (CF-1.8)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from scourhpc.io._netcdf import check_names, global_attrs, utc_now, write_dataset
+
+
+class ProfileWriter:
+    """Accumulate ``bed_level``/``free_surface`` profiles; ``flush()`` rewrites the whole file atomically."""
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        scene_name: str,
+        version: str,
+        section_names: list[str],
+        section_y: np.ndarray,
+        x: np.ndarray,
+        attrs: dict[str, Any] | None = None,
+    ) -> None:
+        self.path = os.fspath(path)
+        # NaN section_y is legitimate in 2-D, where a section has no cross-stream position.
+        self.section_y = np.asarray(section_y, dtype=np.float64).reshape(-1)
+        self.section_names = check_names("ProfileWriter sections", section_names, self.section_y.size)
+        if not self.section_names:
+            raise ValueError("ProfileWriter: at least one section is needed")
+        self.x = np.asarray(x, dtype=np.float64).reshape(-1)
+        if self.x.size == 0 or not np.all(np.isfinite(self.x)):
+            raise ValueError("ProfileWriter: x must be a non-empty array of finite positions")
+        self._attrs = global_attrs("profiles", scene_name, version, utc_now(), attrs)
+        self._time: list[float] = []
+        self._bed: list[np.ndarray] = []
+        self._surface: list[np.ndarray] = []
+
+    @property
+    def n_samples(self) -> int:
+        return len(self._time)
+
+    def append(self, time: float, bed_level: np.ndarray, free_surface: np.ndarray) -> None:
+        time = float(time)
+        if self._time and not time > self._time[-1]:
+            raise ValueError(
+                f"ProfileWriter: time {time} s does not follow the last sample {self._time[-1]} s"
+            )
+        shape = (len(self.section_names), self.x.size)
+        bed = np.asarray(bed_level, dtype=np.float64)
+        surface = np.asarray(free_surface, dtype=np.float64)
+        for name, arr in (("bed_level", bed), ("free_surface", surface)):
+            if arr.size != shape[0] * shape[1]:
+                raise ValueError(f"ProfileWriter: {name} has shape {arr.shape}, expected {shape}")
+        self._time.append(time)
+        self._bed.append(bed.reshape(shape).copy())
+        self._surface.append(surface.reshape(shape).copy())
+
+    def dataset(self) -> xr.Dataset:
+        """The dataset that ``flush()`` writes."""
+        shape = (0, len(self.section_names), self.x.size)
+        bed = np.stack(self._bed) if self._bed else np.empty(shape)
+        surface = np.stack(self._surface) if self._surface else np.empty(shape)
+        dims = ("time", "section", "x")
+        coords = {
+            "time": (
+                "time",
+                np.asarray(self._time, dtype=np.float64),
+                {"units": "s", "long_name": "simulated time", "axis": "T"},
+            ),
+            "section": (
+                "section",
+                np.asarray(self.section_names, dtype=str),
+                {"long_name": "profile section name"},
+            ),
+            "section_y": (
+                "section",
+                self.section_y,
+                {"units": "m", "long_name": "cross-stream position of the section (NaN in 2-D)"},
+            ),
+            "x": ("x", self.x, {"units": "m", "long_name": "distance along the flume", "axis": "X"}),
+        }
+        data_vars = {
+            "bed_level": (dims, bed, {"units": "m", "long_name": "sediment-water interface height"}),
+            "free_surface": (dims, surface, {"units": "m", "long_name": "free-surface height"}),
+        }
+        return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self._attrs))
+
+    def flush(self) -> None:
+        write_dataset(self.dataset(), self.path)

@@ -512,3 +512,21 @@ def test_progress_bar_on_a_tty() -> None:
     text = out.getvalue()
     assert text.startswith("\r[") and " 50.0%" in text and "steps/s" in text and "eta" in text
     assert text.endswith("\n") and "completed: t=1 s  steps=100" in text
+
+
+def test_progress_reads_the_clock_sparingly(monkeypatch: pytest.MonkeyPatch) -> None:
+    import scourhpc.io.progress as progress_mod
+
+    calls = 0
+    real = progress_mod._time.perf_counter
+
+    def counting() -> float:
+        nonlocal calls
+        calls += 1
+        return real()
+
+    monkeypatch.setattr(progress_mod._time, "perf_counter", counting)
+    prog = Progress(1.0, stream=io.StringIO(), log_interval_s=3600.0)
+    for step in range(10_000):
+        prog.update(step * 1e-4, 1e-4, step)
+    assert calls < 200

@@ -106,7 +106,7 @@ class GaugeWriter:
             coords["gauge"] = (
                 "gauge",
                 np.asarray(self.gauge_names, dtype=str),
-                {"long_name": "water-level gauge name", "cf_role": "timeseries_id"},
+                {"long_name": "water-level gauge name"},
             )
             for k in range(self.dim - 1):
                 coords[_HORIZONTAL[k]] = (
@@ -124,7 +124,7 @@ class GaugeWriter:
             coords["probe"] = (
                 "probe",
                 np.asarray(self.probe_names, dtype=str),
-                {"long_name": "pressure probe name", "cf_role": "timeseries_id"},
+                {"long_name": "pressure probe name"},
             )
             for k in range(self.dim):
                 coords[_PROBE_AXES[k]] = (

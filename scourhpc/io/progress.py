@@ -51,7 +51,6 @@ class Progress:
         self._t = 0.0
         self._dt = 0.0
         self._step = 0
-        self._drawn = False
 
     def update(self, t: float, dt: float, step: int) -> None:
         if not self.enabled:
@@ -94,7 +93,6 @@ class Progress:
                 f"{rate:.1f} steps/s  eta {_fmt_duration(eta)} "
             )
             self.stream.write(line)
-            self._drawn = True
         else:
             self.stream.write(
                 f"t={self._t:.6g} s  dt={self._dt:.3g} s  step={self._step}  steps/s={rate:.1f}  "

@@ -1,0 +1,170 @@
+"""Particle lattices for fluid blocks and walls, and the hydrostatic / lithostatic initial density.
+
+All objects share one global lattice with nodes at (i + 1/2) dx, so blocks and walls whose faces lie on
+multiples of dx tile without gaps or overlaps. Wall particles are ordinary particles whose phase is the
+builder-added "wall" phase (dynamic boundary particles, section 3.2.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scourhpc.scene import AXES, Scene
+
+
+@dataclass
+class Particles:
+    """Host-side (numpy, float64) particle set in build order: fluid first, then walls."""
+
+    position: np.ndarray  # (N, dim)
+    velocity: np.ndarray  # (N, dim)
+    density: np.ndarray  # (N,)
+    phase: np.ndarray  # (N,) int32 index into the phase table (walls last)
+    id: np.ndarray  # (N,) int32
+
+    @property
+    def n(self) -> int:
+        return len(self.id)
+
+
+def _lattice_range(lo: float, hi: float, dx: float) -> np.ndarray:
+    """Integer lattice indices k whose node (k + 1/2) dx lies strictly inside (lo, hi)."""
+    k = np.arange(int(np.floor(lo / dx)) - 1, int(np.ceil(hi / dx)) + 1)
+    p = (k + 0.5) * dx
+    eps = 1e-6 * dx
+    return k[(p > lo + eps) & (p < hi - eps)]
+
+
+def _grid(ranges: list[np.ndarray]) -> np.ndarray:
+    mesh = np.meshgrid(*ranges, indexing="ij")
+    return np.stack([m.ravel() for m in mesh], axis=1).astype(np.int64)
+
+
+def block_indices(scene: Scene, b) -> np.ndarray:
+    dx = scene.dx
+    idx = _grid([_lattice_range(b.min[a], b.max[a], dx) for a in range(scene.dim)])
+    if b.shape == "sphere":
+        p = (idx + 0.5) * dx
+        idx = idx[np.sum((p - np.asarray(b.center)) ** 2, axis=1) < b.radius**2]
+    return idx
+
+
+def wall_layers(scene: Scene, w) -> int:
+    return w.layers or int(np.ceil(2.0 * scene.h_over_dx))
+
+
+def wall_indices(scene: Scene, w) -> np.ndarray:
+    dx, dim = scene.dx, scene.dim
+    if w.type == "box":
+        return _grid([_lattice_range(w.min[a], w.max[a], dx) for a in range(dim)])
+    t = wall_layers(scene, w) * dx
+    lo = [w.min[a] - (t if f"{AXES[a]}-" in w.sides else 0.0) for a in range(dim)]
+    hi = [w.max[a] + (t if f"{AXES[a]}+" in w.sides else 0.0) for a in range(dim)]
+    idx = _grid([_lattice_range(lo[a], hi[a], dx) for a in range(dim)])
+    p = (idx + 0.5) * dx
+    inner = np.all((p > np.asarray(w.min)) & (p < np.asarray(w.max)), axis=1)
+    return idx[~inner]
+
+
+def build_particles(scene: Scene, table) -> Particles:
+    """Lattice particles with hydrostatic (fluid) and matching wall densities. `table` is a PhaseTable."""
+    dim, dx, vert = scene.dim, scene.dx, scene.vertical
+    g = abs(scene.gravity[vert])
+    idx, vel, phase = [], [], []
+    for b in scene.fluid:
+        i = block_indices(scene, b)
+        idx.append(i)
+        vel.append(np.tile(np.asarray(b.velocity, float), (len(i), 1)))
+        phase.append(np.full(len(i), scene.phase(b.phase).index, np.int32))
+    for w in scene.walls:
+        i = wall_indices(scene, w)
+        idx.append(i)
+        vel.append(np.zeros((len(i), dim)))
+        phase.append(np.full(len(i), table.wall_index, np.int32))
+    lattice = np.concatenate(idx) if idx else np.zeros((0, dim), np.int64)
+    velocity = np.concatenate(vel) if vel else np.zeros((0, dim))
+    ph = np.concatenate(phase).astype(np.int32) if phase else np.zeros(0, np.int32)
+    # a node claimed twice keeps its first owner (fluid before walls, earlier objects first)
+    _, first = np.unique(lattice, axis=0, return_index=True)
+    keep = np.sort(first)
+    lattice, velocity, ph = lattice[keep], velocity[keep], ph[keep]
+    n_fluid = int(np.sum(ph != table.wall_index))
+    pressure = initial_pressure(lattice, ph, n_fluid, table.rho0[ph], g, dx, vert,
+                                wall_layers=max([wall_layers(scene, w) for w in scene.walls] or [0]))
+    density = table.density_from_pressure(pressure, ph)
+    return Particles(position=(lattice + 0.5) * dx, velocity=velocity, density=density, phase=ph,
+                     id=np.arange(len(ph), dtype=np.int32))
+
+
+def initial_pressure(lattice: np.ndarray, phase: np.ndarray, n_fluid: int, rho0: np.ndarray, g: float,
+                     dx: float, vert: int, wall_layers: int) -> np.ndarray:
+    """Hydrostatic/lithostatic pressure (eq. 3.32): the weight of the fluid above each particle in its column.
+
+    Fluid: integrated down each vertical lattice column (water over sediment gives the lithostatic load).
+    Walls below a column continue that column with the wall's (liquid) density; other walls (side walls)
+    take the hydrostatic pressure of the tallest fluid column within `wall_layers` cells, so DBC walls start
+    in balance with the fluid next to them.
+    """
+    n = len(phase)
+    p = np.zeros(n)
+    if n == 0 or g == 0.0:
+        return p
+    horiz = [a for a in range(lattice.shape[1]) if a != vert]
+    key = lattice[:, horiz]
+    z = lattice[:, vert]
+    fluid = np.arange(n) < n_fluid
+    # column id per particle
+    cols, col_of = np.unique(key, axis=0, return_inverse=True)
+    col_of = col_of.ravel()
+    # fluid: sort by column, then from the top down; cumulative weight above each particle
+    f = np.nonzero(fluid)[0]
+    order = f[np.lexsort((-z[f], col_of[f]))]
+    w = rho0[order] * g * dx
+    csum = np.cumsum(w)
+    starts = np.r_[0, np.nonzero(np.diff(col_of[order]))[0] + 1]
+    group_start = np.repeat(starts, np.diff(np.r_[starts, len(order)]))
+    before = csum - w - np.where(group_start > 0, csum[group_start - 1], 0.0)
+    p[order] = before + 0.5 * w
+    # column bottoms: lowest fluid node and its pressure (+ half a cell), and column tops
+    ncol = len(cols)
+    bottom_z = np.full(ncol, np.iinfo(np.int64).max)
+    np.minimum.at(bottom_z, col_of[f], z[f])
+    bottom_p = np.zeros(ncol)
+    low = f[z[f] == bottom_z[col_of[f]]]
+    bottom_p[col_of[low]] = p[low] + 0.5 * rho0[low] * g * dx
+    top_z = np.full(ncol, np.iinfo(np.int64).min)
+    np.maximum.at(top_z, col_of[f], z[f])
+    has_fluid = np.zeros(ncol, bool)
+    has_fluid[col_of[f]] = True
+    wl = np.nonzero(~fluid)[0]
+    if len(wl) == 0:
+        return p
+    wc = col_of[wl]
+    below = has_fluid[wc] & (z[wl] < bottom_z[wc])
+    wb = wl[below]
+    p[wb] = bottom_p[col_of[wb]] + rho0[wb] * g * dx * (bottom_z[col_of[wb]] - z[wb] - 0.5)
+    # side walls: tallest fluid top within `wall_layers` columns (a max filter over a dense column map)
+    rest = wl[~below]
+    if len(rest) and has_fluid.any():
+        kmin = key.min(axis=0) - wall_layers
+        shape = tuple(key.max(axis=0) - kmin + wall_layers + 1)
+        top = np.full(shape, np.iinfo(np.int64).min)
+        fc = cols[has_fluid] - kmin
+        top[tuple(fc.T)] = top_z[has_fluid] + 1  # top face of each fluid column, in cells
+        dil = top.copy()
+        for ax in range(len(shape)):  # separable max filter of half-width wall_layers
+            src_ = dil.copy()
+            for s in range(1, wall_layers + 1):
+                for sgn in (s, -s):
+                    shifted = np.roll(src_, sgn, axis=ax)
+                    sl = [slice(None)] * len(shape)
+                    sl[ax] = slice(0, s) if sgn > 0 else slice(shape[ax] - s, None)
+                    shifted[tuple(sl)] = np.iinfo(np.int64).min
+                    dil = np.maximum(dil, shifted)
+        t = dil[tuple((key[rest] - kmin).T)]
+        ok = t > np.iinfo(np.int64).min
+        r = rest[ok]
+        p[r] = np.maximum(0.0, rho0[r] * g * dx * (t[ok] - z[r] - 0.5))
+    return p

@@ -1,0 +1,56 @@
+"""Newtonian viscous stress in the stress form, eqs. 3.11-3.13.
+
+Pass 1 (velocity gradient): G^ab_i = sum_j (m_j / rho_j) (u_j^a - u_i^a) dW_ij/dx_i^b, strain rate
+eps = (G + G^T)/2 - tr(G)/3 I (eq. 3.12, the 3-D deviator; in 2-D the plane-strain reading), tau = 2 mu eps
+(eq. 3.13). Pass 2 (momentum, eq. 3.5): du_i/dt += sum_j m_j (tau_i + tau_j) / (rho_i rho_j) . grad_i W_ij.
+Symmetric stress tensors are stored as two vec3: a = (xx, yy, zz), b = (xy, xz, yz).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+
+@wp.func
+def strain_rate(g: wp.mat33) -> wp.mat33:
+    tr = (g[0, 0] + g[1, 1] + g[2, 2]) / 3.0
+    e = 0.5 * (g + wp.transpose(g))
+    return e - wp.diag(wp.vec3(tr, tr, tr))
+
+
+@wp.func
+def second_invariant(e: wp.mat33) -> float:
+    """II_D = 1/2 eps:eps, eq. 3.26."""
+    return 0.5 * wp.ddot(e, e)
+
+
+@wp.func
+def pack_a(t: wp.mat33) -> wp.vec3:
+    return wp.vec3(t[0, 0], t[1, 1], t[2, 2])
+
+
+@wp.func
+def pack_b(t: wp.mat33) -> wp.vec3:
+    return wp.vec3(t[0, 1], t[0, 2], t[1, 2])
+
+
+@wp.func
+def unpack(a: wp.vec3, b: wp.vec3) -> wp.mat33:
+    return wp.mat33(a[0], b[0], b[1], b[0], a[1], b[2], b[1], b[2], a[2])
+
+
+@wp.func
+def stress_pair(m_j: float, tau_i: wp.mat33, tau_j: wp.mat33, rho_i: float, rho_j: float,
+                grad_w: wp.vec3) -> wp.vec3:
+    return (m_j / (rho_i * rho_j)) * ((tau_i + tau_j) * grad_w)
+
+
+def strain_rate_np(g):
+    e = 0.5 * (g + np.swapaxes(g, -1, -2))
+    tr = np.trace(g, axis1=-2, axis2=-1) / 3.0
+    return e - tr[..., None, None] * np.eye(3)
+
+
+def second_invariant_np(e):
+    return 0.5 * np.sum(e * e, axis=(-2, -1))

@@ -1,0 +1,68 @@
+"""Predictor-corrector time integration (section 3.2.3; Monaghan 1989, as in SPHysics/DualSPHysics):
+
+  predictor:  u^{n+1/2} = u^n + dt/2 F^n,  rho^{n+1/2} = rho^n + dt/2 D^n,  r^{n+1/2} = r^n + dt/2 u^n
+  corrector:  u^{n+1} = u^n + dt F^{n+1/2}, rho^{n+1} = rho^n + dt D^{n+1/2},
+              r^{n+1} = r^n + dt (u^n + dt/2 F^{n+1/2})
+
+Positions are integrated in float64 (`posd`, absolute) and copied to the float32 working positions relative to
+the grid origin, so a flume 30 m from the origin keeps its sub-micron steps. Walls (mobile = 0) keep their
+prescribed velocity and position; their density is floored at rho0 (DBC).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from scourhpc.effects.boundary import dbc_density
+from scourhpc.effects.eos import tait_pressure
+from scourhpc.kernels.interactions import PhaseRow
+
+
+@wp.func
+def store(i: int, x: wp.vec3d, u: wp.vec3, rho: float, row: PhaseRow, origin: wp.vec3d, period_x: float,
+          posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4)):
+    rel = x - origin
+    if period_x > 0.0:
+        px = wp.float64(period_x)
+        rel = wp.vec3d(rel[0] - px * wp.floor(rel[0] / px), rel[1], rel[2])
+        x = rel + origin
+    posd[i] = x
+    pos[i] = wp.vec4(float(rel[0]), float(rel[1]), float(rel[2]), rho)
+    vel[i] = wp.vec4(u[0], u[1], u[2], tait_pressure(rho, row.rho0, row.b, row.gamma))
+
+
+@wp.kernel
+def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+              phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
+              drho: wp.array(dtype=float), dt: float, origin: wp.vec3d, period_x: float,
+              posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
+    i = wp.tid()
+    row = rows[phase[i]]
+    x0 = posd[i]
+    v4 = vel[i]
+    u0 = wp.vec3(v4[0], v4[1], v4[2])
+    r0 = pos[i][3]
+    posd0[i] = x0
+    velrho0[i] = wp.vec4(u0[0], u0[1], u0[2], r0)
+    half = 0.5 * dt
+    u = u0 + (half * row.mobile) * acc[i]
+    rho = dbc_density(r0 + half * drho[i], row.rho_min)
+    x = x0 + wp.vec3d((half * row.mobile) * u0)
+    store(i, x, u, rho, row, origin, period_x, posd, pos, vel)
+
+
+@wp.kernel
+def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+              phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
+              drho: wp.array(dtype=float), dt: float, origin: wp.vec3d, period_x: float,
+              posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
+    i = wp.tid()
+    row = rows[phase[i]]
+    s = velrho0[i]
+    u0 = wp.vec3(s[0], s[1], s[2])
+    a = acc[i] * row.mobile
+    u_half = u0 + (0.5 * dt) * a
+    u = u0 + dt * a
+    rho = dbc_density(s[3] + dt * drho[i], row.rho_min)
+    x = posd0[i] + wp.vec3d((dt * row.mobile) * u_half)
+    store(i, x, u, rho, row, origin, period_x, posd, pos, vel)

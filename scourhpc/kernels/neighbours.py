@@ -1,0 +1,116 @@
+"""Cell-linked neighbour search on particles reordered by cell (x fastest), rebuilt every step.
+
+Cells are 2h wide, so all neighbours of a particle lie in the 3 (2-D) or 9 (3-D) rows of three consecutive
+cells around it; with x-fastest cell ids each row is one contiguous index range of the sorted arrays, so the
+interaction loops read neighbours as coalesced runs instead of hashed lookups. Particles outside the grid are
+clamped into its edge cells: clamping is monotone, so no pair within 2h is ever missed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+
+@wp.struct
+class Grid:
+    inv_cell: float
+    nx: int
+    ny: int
+    nz: int
+    # periodic length along x (0 = not periodic); positions are relative to the grid origin
+    period_x: float
+
+
+@wp.func
+def cell_coord(p: wp.vec3, g: Grid) -> wp.vec3i:
+    cx = wp.clamp(int(wp.floor(p[0] * g.inv_cell)), 0, g.nx - 1)
+    cy = wp.clamp(int(wp.floor(p[1] * g.inv_cell)), 0, g.ny - 1)
+    cz = wp.clamp(int(wp.floor(p[2] * g.inv_cell)), 0, g.nz - 1)
+    return wp.vec3i(cx, cy, cz)
+
+
+@wp.func
+def cell_id(c: wp.vec3i, g: Grid) -> int:
+    return c[0] + g.nx * (c[1] + g.ny * c[2])
+
+
+@wp.kernel
+def cell_keys(pos: wp.array(dtype=wp.vec4), g: Grid, keys: wp.array(dtype=wp.int32),
+              order: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    p = pos[i]
+    keys[i] = cell_id(cell_coord(wp.vec3(p[0], p[1], p[2]), g), g)
+    order[i] = i
+
+
+@wp.kernel
+def cell_starts(keys: wp.array(dtype=wp.int32), n: int, starts: wp.array(dtype=wp.int32)):
+    """starts[c] = first sorted index with key >= c (lower bound), for c in [0, ncells]."""
+    c = wp.tid()
+    lo = int(0)
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if keys[mid] < c:
+            lo = mid + 1
+        else:
+            hi = mid
+    starts[c] = lo
+
+
+@wp.kernel
+def gather(src: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), dst: wp.array(dtype=Any)):
+    i = wp.tid()
+    dst[i] = src[order[i]]
+
+
+@wp.func
+def row_range(starts: wp.array(dtype=wp.int32), c: wp.vec3i, dy: int, dz: int, g: Grid) -> wp.vec2i:
+    """Index range [begin, end) of the cells (cx-1 .. cx+1, cy+dy, cz+dz); empty when the row is off-grid."""
+    y = c[1] + dy
+    z = c[2] + dz
+    if y < 0 or y >= g.ny or z < 0 or z >= g.nz:
+        return wp.vec2i(0, 0)
+    base = g.nx * (y + g.ny * z)
+    x0 = wp.max(c[0] - 1, 0)
+    x1 = wp.min(c[0] + 1, g.nx - 1)
+    return wp.vec2i(starts[base + x0], starts[base + x1 + 1])
+
+
+@wp.func
+def cell_range(starts: wp.array(dtype=wp.int32), cx: int, y: int, z: int, g: Grid) -> wp.vec2i:
+    """Index range of a single cell, x wrapped periodically; empty when y or z is off-grid."""
+    if y < 0 or y >= g.ny or z < 0 or z >= g.nz:
+        return wp.vec2i(0, 0)
+    x = (cx + g.nx) % g.nx
+    c = x + g.nx * (y + g.ny * z)
+    return wp.vec2i(starts[c], starts[c + 1])
+
+
+class CellList:
+    """Device buffers for sorting one rank's particles by cell; reused every step."""
+
+    def __init__(self, capacity: int, grid_shape: tuple[int, int, int], device):
+        self.device = device
+        self.capacity = 0
+        self.ncells = int(np.prod(grid_shape))
+        self.starts = wp.zeros(self.ncells + 1, dtype=wp.int32, device=device)
+        self.reserve(capacity)
+
+    def reserve(self, n: int) -> None:
+        if n <= self.capacity:
+            return
+        self.capacity = max(n, int(self.capacity * 1.25))
+        self.keys = wp.zeros(2 * self.capacity, dtype=wp.int32, device=self.device)
+        self.order = wp.zeros(2 * self.capacity, dtype=wp.int32, device=self.device)
+
+    def sort(self, pos: wp.array, n: int, grid: Grid) -> wp.array:
+        """Sort by cell; returns the permutation (sorted slot -> old slot) and fills `starts`."""
+        self.reserve(n)
+        wp.launch(cell_keys, n, inputs=[pos, grid], outputs=[self.keys, self.order], device=self.device)
+        wp.utils.radix_sort_pairs(self.keys, self.order, n)
+        wp.launch(cell_starts, self.ncells + 1, inputs=[self.keys, n], outputs=[self.starts], device=self.device)
+        return self.order

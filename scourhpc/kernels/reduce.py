@@ -1,0 +1,54 @@
+"""Device reductions for the time step (eq. 3.9) and the diagnostics (mass, kinetic energy, extrema).
+
+Strided loops: each of at most `REDUCE_THREADS` threads folds its share, then one atomic per thread, so a
+5 M-particle reduction issues 64 k atomics rather than 5 M."""
+
+from __future__ import annotations
+
+import warp as wp
+
+from scourhpc.kernels.interactions import PhaseRow
+
+REDUCE_THREADS = 65536
+
+
+@wp.kernel
+def max_force(acc: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow),
+              n: int, nthreads: int, out: wp.array(dtype=float)):
+    t = wp.tid()
+    m = float(0.0)
+    i = t
+    while i < n:
+        a = acc[i] * rows[phase[i]].mobile
+        m = wp.max(m, wp.dot(a, a))
+        i += nthreads
+    wp.atomic_max(out, 0, m)
+
+
+@wp.kernel
+def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                rows: wp.array(dtype=PhaseRow), n: int, nthreads: int, out: wp.array(dtype=wp.float64)):
+    """out = [kinetic energy of mobile particles, max |u|^2, count of non-finite values, max |rho/rho0 - 1|]."""
+    t = wp.tid()
+    ke = wp.float64(0.0)
+    umax = float(0.0)
+    bad = float(0.0)
+    dev = float(0.0)
+    i = t
+    while i < n:
+        row = rows[phase[i]]
+        v = vel[i]
+        u2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        p = pos[i]
+        s = u2 + v[3] + p[0] + p[1] + p[2] + p[3]
+        if not wp.isfinite(s):
+            bad += 1.0
+        else:
+            ke += wp.float64(0.5 * row.mass * u2 * row.mobile)
+            umax = wp.max(umax, u2 * row.mobile)
+            dev = wp.max(dev, wp.abs(p[3] / row.rho0 - 1.0))
+        i += nthreads
+    wp.atomic_add(out, 0, ke)
+    wp.atomic_max(out, 1, wp.float64(umax))
+    wp.atomic_add(out, 2, wp.float64(bad))
+    wp.atomic_max(out, 3, wp.float64(dev))

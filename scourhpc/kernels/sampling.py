@@ -1,0 +1,75 @@
+"""Recorder sampling on the device: SPH sums at arbitrary points (gauges, probes, profiles) and the surge
+front. Points are relative to the grid origin, like the working positions."""
+
+from __future__ import annotations
+
+import warp as wp
+
+from scourhpc.effects.kernel import wendland_w
+from scourhpc.kernels.interactions import PhaseRow, Sim
+from scourhpc.kernels.neighbours import Grid, cell_coord, cell_range
+
+
+@wp.kernel
+def sample_points(points: wp.array(dtype=wp.vec3), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                  phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+                  rows: wp.array(dtype=PhaseRow), three_d: int, out: wp.array(dtype=wp.vec4)):
+    """out[k] = (sum_liquid V_j W, sum_sediment V_j W, sum_wall V_j W, sum_fluid p_j V_j W) at point k."""
+    k = wp.tid()
+    x = points[k]
+    c = cell_coord(x, grid)
+    s = wp.vec4()
+    z0 = -three_d
+    for dz in range(z0, three_d + 1):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                if grid.period_x <= 0.0 and (c[0] + dx < 0 or c[0] + dx >= grid.nx):
+                    continue
+                rr = cell_range(starts, c[0] + dx, c[1] + dy, c[2] + dz, grid)
+                for j in range(rr[0], rr[1]):
+                    pj = pos[j]
+                    d = x - wp.vec3(pj[0], pj[1], pj[2])
+                    if grid.period_x > 0.0:
+                        d = wp.vec3(d[0] - grid.period_x * wp.round(d[0] / grid.period_x), d[1], d[2])
+                    r2 = wp.dot(d, d)
+                    if r2 < sim.support2:
+                        row = rows[phase[j]]
+                        vw = row.mass / pj[3] * wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
+                        if row.kind == 0:
+                            s[0] += vw
+                        if row.kind == 1:
+                            s[1] += vw
+                        if row.kind == 2:
+                            s[2] += vw
+                        else:
+                            s[3] += vel[j][3] * vw
+    out[k] = s
+
+
+@wp.kernel
+def front_position(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                   starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
+                   three_d: int, min_neighbours: int, out: wp.array(dtype=float)):
+    """Largest x of liquid particles with at least `min_neighbours` liquid neighbours within 2h."""
+    i = wp.tid()
+    if rows[phase[i]].kind != 0:
+        return
+    p = pos[i]
+    x = wp.vec3(p[0], p[1], p[2])
+    c = cell_coord(x, grid)
+    count = int(0)
+    z0 = -three_d
+    for dz in range(z0, three_d + 1):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                if c[0] + dx < 0 or c[0] + dx >= grid.nx:
+                    continue
+                rr = cell_range(starts, c[0] + dx, c[1] + dy, c[2] + dz, grid)
+                for j in range(rr[0], rr[1]):
+                    if j != i and rows[phase[j]].kind == 0:
+                        pj = pos[j]
+                        d = x - wp.vec3(pj[0], pj[1], pj[2])
+                        if wp.dot(d, d) < sim.support2:
+                            count += 1
+    if count >= min_neighbours:
+        wp.atomic_max(out, 0, p[0])

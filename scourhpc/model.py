@@ -1,0 +1,159 @@
+"""Model: everything static about a run (scene, phase table, effect plan, compiled passes, constants) and
+the per-rank device state (structure of arrays)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from scourhpc.build import Particles
+from scourhpc.effects.kernel import alpha_d
+from scourhpc.kernels.interactions import PhaseRow, Sim, make_passes
+from scourhpc.kernels.neighbours import Grid, gather
+from scourhpc.phases import PhaseTable, build_table
+from scourhpc.plan import resolve
+from scourhpc.scene import Scene
+
+
+class Model:
+    def __init__(self, scene: Scene, device: str = "cpu"):
+        self.scene = scene
+        self.device = device
+        self.table: PhaseTable = build_table(scene)
+        self.plan, self.effects = resolve(scene)
+        self.passes = make_passes(self.plan)
+        h = scene.h
+        ph = scene.physics
+        sim = Sim()
+        sim.h, sim.inv_h, sim.inv_h2 = h, 1.0 / h, 1.0 / (h * h)
+        sim.ad = alpha_d(scene.dim, h)
+        sim.support2 = 4.0 * h * h
+        sim.eta2_delta = 0.1 * h * h
+        sim.eta2_av = 0.01 * h * h
+        sim.delta_h = ph.delta_sph * h
+        sim.alpha = ph.artificial_alpha
+        g = list(scene.gravity) + [0.0] * (3 - scene.dim)
+        sim.gravity = wp.vec3(*g)
+        self.sim = sim
+        self.grid, self.grid_shape, self.origin = make_grid(scene)
+        t = self.table
+        rows = []
+        for k in range(t.n):
+            r = PhaseRow()
+            r.rho0, r.b, r.gamma, r.c0 = t.rho0[k], t.B[k], t.gamma[k], t.c0[k]
+            r.mass, r.mu, r.mobile, r.rho_min, r.delta = t.mass[k], t.mu[k], t.mobile[k], t.rho_min[k], t.delta[k]
+            r.kind = int(t.kind[k])
+            rows.append(r)
+        self.rows = wp.array(rows, dtype=PhaseRow, device=device)
+        self.jtab = wp.array(np.stack([t.mass, t.c0], axis=1).astype(np.float32), dtype=wp.vec2, device=device)
+        # time-step limits of eq. 3.9 that do not depend on the flow
+        self.c_max = float(np.max(t.c0))
+        nu = t.mu / t.rho0 if self.plan.laminar else np.zeros(t.n)
+        self.nu_max = float(np.max(nu[t.kind < 2])) if np.any(t.kind < 2) else 0.0
+
+    def dt_limits(self, f_max: float) -> dict[str, float]:
+        """The three limits of eq. 3.9: force, sound speed (Co = scene.courant), viscous (scene.viscous_number)."""
+        s = self.scene
+        h = s.h
+        lim = {"force": s.courant * math.sqrt(h / f_max) if f_max > 0 else math.inf,
+               "sound": s.courant * h / self.c_max}
+        if self.nu_max > 0:
+            lim["viscous"] = s.viscous_number * h * h / self.nu_max
+        return lim
+
+
+def make_grid(scene: Scene) -> tuple[Grid, tuple[int, int, int], np.ndarray]:
+    """Cells of at least 2h over the domain; along a periodic x the cells tile the period exactly."""
+    dim = scene.dim
+    lo = np.array(list(scene.domain_min) + [0.0] * (3 - dim))
+    hi = np.array(list(scene.domain_max) + [0.0] * (3 - dim))
+    cell = 2.0 * scene.h
+    period = 0.0
+    if "x" in scene.periodic:
+        period = hi[0] - lo[0]
+        nxp = int(math.floor(period / cell))
+        if nxp < 3:
+            from scourhpc.scene import SceneError
+
+            raise SceneError(f"domain: a periodic x needs at least 3 cells of 2h = {cell:g} m; lengthen the domain "
+                             "or reduce scene.dx")
+        cell = period / nxp
+    shape = [max(1, int(math.ceil((hi[a] - lo[a]) / cell))) for a in range(3)]
+    if dim == 2:
+        shape[2] = 1
+    if period:
+        shape[0] = int(round(period / cell))
+    g = Grid()
+    g.inv_cell = 1.0 / cell
+    g.nx, g.ny, g.nz = shape
+    g.period_x = period
+    return g, tuple(shape), lo
+
+
+class State:
+    """Rank-local particle arrays on the device (SoA). Working arrays pack what the interaction loops read
+    together: pos = (x, y, z relative to the grid origin, rho), vel = (u, v, w, p)."""
+
+    FIELDS = ("posd", "pos", "vel", "phase", "id")
+
+    def __init__(self, model: Model, particles: Particles, capacity: int | None = None):
+        self.model = model
+        self.device = model.device
+        n = particles.n
+        self.n = n
+        self.capacity = max(capacity or n, 1)
+        self._alloc(self.capacity)
+        self.load(particles)
+
+    def _alloc(self, cap: int) -> None:
+        d = self.device
+        mk = lambda dt: wp.zeros(cap, dtype=dt, device=d)  # noqa: E731
+        self.posd, self.pos, self.vel = mk(wp.vec3d), mk(wp.vec4), mk(wp.vec4)
+        self.phase, self.id = mk(wp.int32), mk(wp.int32)
+        self.spare = {f: mk(getattr(self, f).dtype) for f in self.FIELDS}
+        self.posd0, self.velrho0 = mk(wp.vec3d), mk(wp.vec4)
+        self.acc, self.drho = mk(wp.vec3), mk(float)
+        lam = self.model.plan.laminar
+        self.tau_a = mk(wp.vec3) if lam else wp.zeros(1, dtype=wp.vec3, device=d)
+        self.tau_b = mk(wp.vec3) if lam else wp.zeros(1, dtype=wp.vec3, device=d)
+
+    def load(self, p: Particles) -> None:
+        m = self.model
+        dim = m.scene.dim
+        n = p.n
+        x = np.zeros((n, 3))
+        x[:, :dim] = p.position
+        u = np.zeros((n, 3))
+        u[:, :dim] = p.velocity
+        rel = x - m.origin
+        pres = m.table.pressure(p.density, p.phase)
+        self.posd.assign(np.pad(x, ((0, self.capacity - n), (0, 0))))
+        self.pos.assign(np.pad(np.c_[rel, p.density].astype(np.float32), ((0, self.capacity - n), (0, 0))))
+        self.vel.assign(np.pad(np.c_[u, pres].astype(np.float32), ((0, self.capacity - n), (0, 0))))
+        self.phase.assign(np.pad(p.phase.astype(np.int32), (0, self.capacity - n)))
+        self.id.assign(np.pad(p.id.astype(np.int32), (0, self.capacity - n)))
+        self.n = n
+
+    def permute(self, order: wp.array) -> None:
+        """Reorder the particle arrays by `order` (new slot -> old slot), double-buffered."""
+        for f in self.FIELDS:
+            src, dst = getattr(self, f), self.spare[f]
+            wp.launch(gather, self.n, inputs=[src, order], outputs=[dst], device=self.device)
+            setattr(self, f, dst)
+            self.spare[f] = src
+
+    def host(self) -> dict[str, np.ndarray]:
+        """Particle fields on the host (float64 positions, absolute coordinates)."""
+        n, dim = self.n, self.model.scene.dim
+        pos = self.pos.numpy()[:n]
+        vel = self.vel.numpy()[:n]
+        return {
+            "position": self.posd.numpy()[:n, :dim],
+            "velocity": vel[:, :dim].astype(np.float64),
+            "density": pos[:, 3].astype(np.float64),
+            "pressure": vel[:, 3].astype(np.float64),
+            "phase": self.phase.numpy()[:n],
+            "id": self.id.numpy()[:n],
+        }

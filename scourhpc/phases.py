@@ -1,0 +1,72 @@
+"""The phase table: per-phase constants indexed by a particle's phase id (paper section 4: a memory lookup
+instead of a branch per phase). Walls are one more row, added after the declared phases."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from scourhpc.effects import eos
+from scourhpc.scene import Scene
+
+KIND_CODE = {"liquid": 0, "sediment": 1, "wall": 2}
+
+
+def estimate_max_velocity(scene: Scene) -> float:
+    """u_max for eq. 3.8: the dam-break front speed 2 sqrt(g H) of the tallest fluid, or the initial speed."""
+    if scene.max_velocity is not None:
+        return scene.max_velocity
+    v = scene.vertical
+    g = abs(scene.gravity[v])
+    lo = min(b.min[v] for b in scene.fluid)
+    hi = max(b.max[v] for b in scene.fluid)
+    u_grav = 2.0 * math.sqrt(g * (hi - lo))
+    u_init = max(math.sqrt(sum(c * c for c in b.velocity)) for b in scene.fluid)
+    return max(u_grav, u_init, 1e-3)
+
+
+@dataclass
+class PhaseTable:
+    names: list[str]
+    kind: np.ndarray  # 0 liquid, 1 sediment, 2 wall
+    rho0: np.ndarray
+    c0: np.ndarray
+    gamma: np.ndarray
+    B: np.ndarray  # eq. 3.7
+    mass: np.ndarray
+    mu: np.ndarray  # dynamic viscosity
+    mobile: np.ndarray  # 1 = integrated, 0 = wall (prescribed motion)
+    rho_min: np.ndarray  # walls never drop below rho0 (DBC particles must not attract fluid)
+    delta: np.ndarray  # 1 where delta-SPH applies (fluid phases), 0 for walls
+    wall_index: int
+
+    @property
+    def n(self) -> int:
+        return len(self.names)
+
+    def pressure(self, rho: np.ndarray, phase: np.ndarray) -> np.ndarray:
+        return eos.tait_pressure_np(rho, self.rho0[phase], self.B[phase], self.gamma[phase])
+
+    def density_from_pressure(self, p: np.ndarray, phase: np.ndarray) -> np.ndarray:
+        return eos.tait_density_np(p, self.rho0[phase], self.B[phase], self.gamma[phase])
+
+
+def build_table(scene: Scene) -> PhaseTable:
+    u_max = estimate_max_velocity(scene)
+    c_auto = 10.0 * u_max  # eq. 3.8
+    rows = []
+    for p in scene.phases:
+        c0 = p.c0 if p.c0 is not None else c_auto
+        rows.append((p.name, KIND_CODE[p.kind], p.rho0, c0, p.gamma, p.viscosity, 1.0, 0.0, 1.0))
+    # walls take the constants of the first liquid phase (or the first phase): they press on that fluid
+    ref = next((r for r in rows if r[1] == 0), rows[0])
+    rows.append(("wall", 2, ref[2], ref[3], ref[4], ref[5], 0.0, ref[2], 0.0))
+    names = [r[0] for r in rows]
+    col = lambda k: np.array([r[k] for r in rows], dtype=np.float64)  # noqa: E731
+    rho0, c0, gamma = col(2), col(3), col(4)
+    return PhaseTable(
+        names=names, kind=np.array([r[1] for r in rows], np.int32), rho0=rho0, c0=c0, gamma=gamma,
+        B=eos.tait_b(rho0, c0, gamma), mass=rho0 * scene.dx**scene.dim, mu=col(5), mobile=col(6),
+        rho_min=col(7), delta=col(8), wall_index=len(rows) - 1)

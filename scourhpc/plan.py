@@ -1,0 +1,72 @@
+"""The effect plan: which physical effects a scene needs, and why. Resolved once from the scene; its
+compile-time switches (`Plan`) select the code generated into the interaction passes, so an absent effect is
+neither compiled nor executed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from scourhpc.scene import Scene
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Compile-time switches of the generated passes (hashable: one compiled variant per distinct plan)."""
+
+    dim: int
+    laminar: bool  # Newtonian stress form, eqs. 3.11-3.13 (adds the velocity-gradient pass)
+    artificial: bool  # Monaghan artificial viscosity
+    delta_sph: bool  # eqs. 3.15-3.17
+    gravity: bool
+    periodic_x: bool
+
+    @property
+    def needs_stress_pass(self) -> bool:
+        return self.laminar
+
+
+@dataclass
+class Effect:
+    name: str
+    module: str  # the scourhpc.effects module implementing it
+    reason: str
+    params: dict
+
+
+def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
+    ph = scene.physics
+    effects = [
+        Effect("kernel", "kernel", "always: Wendland C2, eq. 2.2", {"h": scene.h, "support": 2 * scene.h}),
+        Effect("continuity", "continuity", "always: eq. 3.4", {}),
+        Effect("eos", "eos", "always: Tait, eqs. 3.6-3.8, per phase", {}),
+        Effect("pressure", "pressure", "always: stress-form momentum, eq. 3.5", {}),
+    ]
+    if scene.walls:
+        effects.append(Effect("boundary", "boundary", f"implied by {len(scene.walls)} wall(s): DBC, section 3.2.2",
+                              {"walls": [w.name for w in scene.walls]}))
+    gravity = any(g != 0.0 for g in scene.gravity)
+    if gravity:
+        effects.append(Effect("gravity", "-", "implied by scene.gravity", {"g": list(scene.gravity)}))
+    laminar = ph.viscosity == "laminar"
+    artificial = ph.viscosity == "artificial"
+    if laminar:
+        effects.append(Effect("viscosity", "viscosity", "declared physics.viscosity = \"laminar\": eqs. 3.11-3.13",
+                              {p.name: p.viscosity for p in scene.phases}))
+    if artificial:
+        effects.append(Effect("artificial_viscosity", "artificial_viscosity",
+                              "declared physics.viscosity = \"artificial\"", {"alpha": ph.artificial_alpha}))
+    delta = ph.delta_sph > 0.0
+    if delta:
+        effects.append(Effect("delta_sph", "delta_sph", "declared physics.delta_sph > 0: eqs. 3.15-3.17, per phase",
+                              {"delta": ph.delta_sph}))
+    periodic = "x" in scene.periodic
+    if periodic:
+        effects.append(Effect("periodic_x", "-", "declared domain.periodic = [\"x\"]",
+                              {"length": scene.domain_max[0] - scene.domain_min[0]}))
+    plan = Plan(dim=scene.dim, laminar=laminar, artificial=artificial, delta_sph=delta, gravity=gravity,
+                periodic_x=periodic)
+    return plan, effects
+
+
+def plan_flags(plan: Plan) -> dict[str, object]:
+    return {f.name: getattr(plan, f.name) for f in fields(plan)}

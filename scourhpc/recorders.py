@@ -1,0 +1,146 @@
+"""Recorders: water-level gauges, pressure probes, surge front, bed profiles, snapshots.
+
+Sampling runs on the device (kernels/sampling.py) over the rank's particles; the host turns kernel sums into
+levels. Water level / free surface: the highest height where the SPH-interpolated fluid fraction
+sum_j V_j W (liquid + sediment) crosses 1/2 on a vertical line, linearly interpolated between samples dx/2 apart
+(a dry line reports the top of the walls below it). Bed level: the same with the sediment fraction. Pressure:
+Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa where no fluid is near).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from scourhpc import __version__
+from scourhpc.io import GaugeWriter, ProfileWriter
+from scourhpc.kernels.sampling import front_position, sample_points
+from scourhpc.model import Model
+
+
+def crossing_height(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> float:
+    """Highest z where f crosses `level` from above (going up), linear between samples; NaN if f < level."""
+    above = np.nonzero(f >= level)[0]
+    if len(above) == 0:
+        return float("nan")
+    k = above[-1]
+    if k == len(f) - 1:
+        return float(z[k])
+    f0, f1 = f[k], f[k + 1]
+    return float(z[k] + (z[k + 1] - z[k]) * (f0 - level) / (f0 - f1))
+
+
+class Sampler:
+    """Kernel sums at a fixed set of points (absolute coordinates), on the model's device."""
+
+    def __init__(self, model: Model, points: np.ndarray):
+        self.model = model
+        p = np.zeros((len(points), 3))
+        p[:, : model.scene.dim] = points
+        self.n = len(points)
+        self.points = wp.array((p - model.origin).astype(np.float32), dtype=wp.vec3, device=model.device)
+        self.out = wp.zeros(max(self.n, 1), dtype=wp.vec4, device=model.device)
+
+    def sums(self, state, starts) -> np.ndarray:
+        m = self.model
+        if self.n == 0:
+            return np.zeros((0, 4))
+        wp.launch(sample_points, self.n, inputs=[self.points, state.pos, state.vel, state.phase, starts, m.grid,
+                                                 m.sim, m.rows, int(m.scene.dim == 3)],
+                  outputs=[self.out], device=m.device)
+        return self.out.numpy()[: self.n].astype(np.float64)
+
+
+class Columns:
+    """Vertical sample lines at horizontal positions (n_lines, dim-1): fluid, sediment and wall fractions."""
+
+    def __init__(self, model: Model, horizontal: np.ndarray):
+        s = model.scene
+        v = s.vertical
+        dz = 0.5 * s.dx
+        self.z = np.arange(s.domain_min[v], s.domain_max[v] + 0.5 * dz, dz)
+        self.nl = len(horizontal)
+        pts = np.zeros((self.nl, len(self.z), s.dim))
+        for a in range(s.dim - 1):
+            pts[:, :, a] = np.asarray(horizontal, float).reshape(self.nl, s.dim - 1)[:, a, None]
+        pts[:, :, v] = self.z[None, :]
+        self.sampler = Sampler(model, pts.reshape(-1, s.dim))
+
+    def levels(self, state, starts) -> tuple[np.ndarray, np.ndarray]:
+        """(free-surface height, bed height) per line; dry lines give the wall top, NaN if nothing at all."""
+        s = self.sampler.sums(state, starts).reshape(self.nl, len(self.z), 4)
+        fluid = s[..., 0] + s[..., 1]
+        surf = np.array([crossing_height(self.z, fluid[k]) for k in range(self.nl)])
+        bed = np.array([crossing_height(self.z, s[k, :, 1]) for k in range(self.nl)])
+        wall = np.array([crossing_height(self.z, s[k, :, 2]) for k in range(self.nl)])
+        surf = np.where(np.isnan(surf), wall, surf)
+        bed = np.where(np.isnan(bed), wall, bed)
+        return surf, bed
+
+
+class Recorders:
+    """Gauges (gauges.nc) and profiles (profiles.nc) of one run; rank 0 writes (`write` False elsewhere)."""
+
+    def __init__(self, model: Model, run_dir, write: bool = True):
+        s = model.scene
+        self.model = model
+        self.write = write
+        self.gauge_cols = Columns(model, np.array([g.position for g in s.gauges]).reshape(-1, s.dim - 1))
+        self.probes = Sampler(model, np.array([p.position for p in s.probes]).reshape(-1, s.dim))
+        self.front_out = wp.zeros(1, dtype=float, device=model.device)
+        self.gauges = GaugeWriter(
+            f"{run_dir}/gauges.nc", scene_name=s.name, version=__version__, dim=s.dim,
+            gauge_names=[g.name for g in s.gauges],
+            gauge_xy=np.array([g.position for g in s.gauges]).reshape(-1, s.dim - 1),
+            probe_names=[p.name for p in s.probes], probe_xyz=np.array([p.position for p in s.probes]).reshape(-1, s.dim),
+            has_front=s.output.front, attrs={"dx": s.dx, "h": s.h}) if write else None
+        self.profiles = None
+        self.profile_cols = None
+        if s.output.profile_times:
+            x0, x1 = s.output.profile_x or (s.domain_min[0], s.domain_max[0])
+            step = s.output.profile_dx or s.dx
+            self.profile_x = np.arange(x0, x1 + 0.5 * step, step)
+            lines = []
+            for sec in s.sections:
+                for x in self.profile_x:
+                    lines.append([x] if s.dim == 2 else [x, sec.y])
+            self.profile_cols = Columns(model, np.array(lines))
+            if write:
+                self.profiles = ProfileWriter(
+                    f"{run_dir}/profiles.nc", scene_name=s.name, version=__version__,
+                    section_names=[sec.name for sec in s.sections],
+                    section_y=np.array([sec.y for sec in s.sections], float), x=self.profile_x,
+                    attrs={"dx": s.dx})
+
+    def front(self, state, starts) -> float:
+        m = self.model
+        self.front_out.fill_(-1.0e30)
+        wp.launch(front_position, state.n, inputs=[state.pos, state.phase, starts, m.grid, m.sim, m.rows,
+                                                   int(m.scene.dim == 3), 1], outputs=[self.front_out],
+                  device=m.device)
+        x = float(self.front_out.numpy()[0])
+        return x + float(m.origin[0]) if x > -1.0e29 else float("nan")
+
+    def sample_gauges(self, t: float, state, starts) -> dict:
+        level, _ = self.gauge_cols.levels(state, starts)
+        ps = self.probes.sums(state, starts)
+        fluid = ps[:, 0] + ps[:, 1]
+        pressure = np.where(fluid > 1e-3, ps[:, 3] / np.maximum(fluid, 1e-30), 0.0)
+        front = self.front(state, starts) if self.model.scene.output.front else None
+        if self.gauges is not None:
+            self.gauges.append(t, level, pressure, front)
+        return {"water_level": level, "pressure": pressure, "front": front}
+
+    def sample_profiles(self, t: float, state, starts) -> None:
+        if self.profile_cols is None:
+            return
+        surf, bed = self.profile_cols.levels(state, starts)
+        ns = len(self.model.scene.sections)
+        if self.profiles is not None:
+            self.profiles.append(t, bed.reshape(ns, -1), surf.reshape(ns, -1))
+
+    def flush(self) -> None:
+        if self.gauges is not None:
+            self.gauges.flush()
+        if self.profiles is not None:
+            self.profiles.flush()

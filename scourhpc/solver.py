@@ -1,0 +1,265 @@
+"""The time loop: neighbours -> passes (from the effect plan) -> predictor-corrector -> dt, with recorders,
+snapshots, run.json and the stability monitor. One host read per step (the time step, eq. 3.9)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from scourhpc.build import build_particles
+from scourhpc.io import Progress, RunInfo, versions, write_snapshot
+from scourhpc.kernels.integrate import corrector, predictor
+from scourhpc.kernels.neighbours import CellList
+from scourhpc.kernels.reduce import REDUCE_THREADS, diagnostics, max_force
+from scourhpc.model import Model, State
+from scourhpc.plan import plan_flags
+from scourhpc.recorders import Recorders
+from scourhpc.scene import Scene
+
+
+class Unstable(RuntimeError):
+    """The stability monitor tripped; `diagnostic` says where and why."""
+
+    def __init__(self, diagnostic: dict):
+        super().__init__(diagnostic.get("message", "unstable"))
+        self.diagnostic = diagnostic
+
+
+class PassTimer:
+    """Time per pass. On CUDA, events are resolved lazily after the next host sync; on CPU, wall clock."""
+
+    def __init__(self, device: str):
+        self.cuda = str(device).startswith("cuda")
+        self.total: dict[str, float] = defaultdict(float)
+        self.pending: list[tuple[str, object, object]] = []
+        self.enabled = True
+
+    def __call__(self, name: str):
+        return _Timed(self, name)
+
+    def resolve(self) -> None:
+        for name, a, b in self.pending:
+            self.total[name] += wp.get_event_elapsed_time(a, b) * 1e-3
+        self.pending.clear()
+
+
+class _Timed:
+    def __init__(self, timer: PassTimer, name: str):
+        self.t, self.name = timer, name
+
+    def __enter__(self):
+        if not self.t.enabled:
+            return self
+        if self.t.cuda:
+            self.a = wp.Event(enable_timing=True)
+            wp.record_event(self.a)
+        else:
+            self.a = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        if not self.t.enabled:
+            return False
+        if self.t.cuda:
+            b = wp.Event(enable_timing=True)
+            wp.record_event(b)
+            self.t.pending.append((self.name, self.a, b))
+        else:
+            self.t.total[self.name] += time.perf_counter() - self.a
+        return False
+
+
+class Solver:
+    def __init__(self, scene: Scene, device: str = "cpu", particles=None):
+        self.scene = scene
+        self.device = device
+        self.model = Model(scene, device)
+        self.particles = particles if particles is not None else build_particles(scene, self.model.table)
+        self.state = State(self.model, self.particles)
+        self.cells = CellList(self.state.capacity, self.model.grid_shape, device)
+        self.time = 0.0
+        self.step_count = 0
+        self.dt = 0.0
+        self.dt_limit = ""
+        self.timer = PassTimer(device)
+        self._fmax = wp.zeros(1, dtype=float, device=device)
+        self._diag = wp.zeros(4, dtype=wp.float64, device=device)
+
+    # ----------------------------------------------------------------------------------------- one step
+    def neighbours(self) -> None:
+        st = self.state
+        with self.timer("neighbours"):
+            order = self.cells.sort(st.pos, st.n, self.model.grid)
+            st.permute(order)
+
+    def rates(self) -> None:
+        m, st, c = self.model, self.state, self.cells
+        if m.passes.stress is not None:
+            with self.timer("stress"):
+                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
+                                                        m.jtab], outputs=[st.tau_a, st.tau_b], device=self.device)
+        with self.timer("rates"):
+            wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
+                                                   m.jtab, st.tau_a, st.tau_b], outputs=[st.acc, st.drho],
+                      device=self.device)
+
+    def compute_dt(self, t_cap: float = math.inf) -> float:
+        m, st = self.model, self.state
+        with self.timer("dt"):
+            self._fmax.zero_()
+            nt = min(st.n, REDUCE_THREADS)
+            wp.launch(max_force, nt, inputs=[st.acc, st.phase, m.rows, st.n, nt], outputs=[self._fmax],
+                      device=self.device)
+            f_max = math.sqrt(float(self._fmax.numpy()[0]))
+        self.timer.resolve()
+        lim = m.dt_limits(f_max)
+        self.dt_limit = min(lim, key=lim.get)
+        dt = lim[self.dt_limit]
+        if t_cap < dt:
+            dt, self.dt_limit = t_cap, "output time"
+        return dt
+
+    def step(self, t_cap: float = math.inf) -> float:
+        m, st = self.model, self.state
+        self.neighbours()
+        self.rates()
+        dt = self.compute_dt(t_cap)
+        args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, dt, wp.vec3d(*m.origin),
+                m.grid.period_x, st.posd0, st.velrho0]
+        with self.timer("integrate"):
+            wp.launch(predictor, st.n, inputs=args, device=self.device)
+        self.rates()
+        with self.timer("integrate"):
+            wp.launch(corrector, st.n, inputs=args, device=self.device)
+        self.time += dt
+        self.step_count += 1
+        self.dt = dt
+        return dt
+
+    # ---------------------------------------------------------------------------------------- monitor
+    def diagnostics(self) -> dict[str, float]:
+        m, st = self.model, self.state
+        self._diag.zero_()
+        nt = min(st.n, REDUCE_THREADS)
+        wp.launch(diagnostics, nt, inputs=[st.vel, st.pos, st.phase, m.rows, st.n, nt], outputs=[self._diag],
+                  device=self.device)
+        ke, u2, bad, dev = self._diag.numpy()
+        return {"kinetic_energy": float(ke), "max_speed": math.sqrt(max(float(u2), 0.0)), "non_finite": int(bad),
+                "max_density_deviation": float(dev)}
+
+    def check_stable(self) -> dict[str, float]:
+        d = self.diagnostics()
+        if d["non_finite"] > 0:
+            h = self.state.host()
+            vals = np.c_[h["position"], h["velocity"], h["density"], h["pressure"]]
+            badrows = np.nonzero(~np.all(np.isfinite(vals), axis=1))[0][:10]
+            worst = [{"id": int(h["id"][k]), "phase": self.model.table.names[int(h["phase"][k])],
+                      "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
+                      "density": float(h["density"][k]), "pressure": float(h["pressure"][k])} for k in badrows]
+            raise Unstable({"message": f"non-finite values in {d['non_finite']} particle(s)", "check": "non_finite",
+                            "step": self.step_count, "time": self.time, "worst": worst})
+        return d
+
+    # ------------------------------------------------------------------------------------------- a run
+    def particle_counts(self) -> dict[str, int]:
+        ph = self.particles.phase
+        return {name: int(np.sum(ph == k)) for k, name in enumerate(self.model.table.names)}
+
+    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True,
+            monitor_every: int = 20) -> dict:
+        """Run to `end_time`, writing the run directory; returns the final run.json content."""
+        s = self.scene
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        end = s.end_time if end_time is None else end_time
+        info = RunInfo(run_dir, {
+            "scene": s.raw, "scene_name": s.name, "versions": versions(), "devices": [str(self.device)],
+            "ranks": 1, "particles": self.particle_counts(), "n_particles": int(self.state.n),
+            "effects": [{"name": e.name, "reason": e.reason} for e in self.model.effects],
+            "plan": plan_flags(self.model.plan), "dx": s.dx, "h": s.h, "c0": dict(zip(self.model.table.names,
+                                                                                       self.model.table.c0.tolist())),
+            "status": "running", "end_time": end})
+        info.write()
+        rec = Recorders(self.model, run_dir)
+        out = s.output
+        events = {"gauge": 0.0, "snapshot": 0.0}
+        last = {"gauge": -math.inf, "snapshot": -math.inf}
+        profile_times = sorted(out.profile_times)
+        bar = Progress(end, enabled=progress, log_interval_s=out.log_interval)
+        wall0 = time.perf_counter()
+        status, diag = "completed", None
+        mass0 = self._mass_by_phase()
+
+        def record(final: bool = False) -> None:
+            nonlocal profile_times
+            t = self.time
+            eps = 1e-9 * max(1.0, end)
+            if (t + eps >= events["gauge"] or final) and t > last["gauge"] + eps:
+                rec.sample_gauges(t, self.state, self.cells.starts)
+                last["gauge"] = t
+                events["gauge"] = (math.floor(t / out.gauge_interval + 1e-6) + 1) * out.gauge_interval
+            while profile_times and t + eps >= profile_times[0]:
+                rec.sample_profiles(t, self.state, self.cells.starts)
+                profile_times = profile_times[1:]
+            if (t + eps >= events["snapshot"] or final) and t > last["snapshot"] + eps:
+                self.write_snapshot(run_dir)
+                last["snapshot"] = t
+                events["snapshot"] = (math.floor(t / out.snapshot_interval + 1e-6) + 1) * out.snapshot_interval
+                rec.flush()
+                info.update(steps=self.step_count, simulated_time=t, wall_time=time.perf_counter() - wall0,
+                            time_per_pass=dict(self.timer.total))
+                info.write()
+
+        try:
+            # sample the initial state on sorted arrays
+            self.neighbours()
+            record()
+            while self.time < end * (1 - 1e-12):
+                nxt = min([events["gauge"], events["snapshot"], end] + profile_times[:1])
+                self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
+                if self.step_count % monitor_every == 0:
+                    self.check_stable()
+                if self.time + 1e-9 * max(1.0, end) >= nxt:
+                    self.neighbours()  # recorders search cells of the current positions
+                    record()
+                bar.update(self.time, self.dt, self.step_count)
+            self.check_stable()
+        except Unstable as e:
+            status, diag = "unstable", e.diagnostic
+        except BaseException:
+            info.update(status="failed", steps=self.step_count, simulated_time=self.time,
+                        wall_time=time.perf_counter() - wall0)
+            info.write()
+            bar.close("failed")
+            raise
+        finally:
+            self.timer.resolve()
+        if status == "completed":
+            self.neighbours()
+            record(final=True)
+        rec.flush()
+        mass1 = self._mass_by_phase()
+        info.update(status=status, steps=self.step_count, simulated_time=self.time,
+                    wall_time=time.perf_counter() - wall0, time_per_pass=dict(self.timer.total),
+                    mass_initial=mass0, mass_final=mass1, diagnostics=self.diagnostics() if diag is None else None,
+                    particle_steps_per_second=self.state.n * self.step_count / max(time.perf_counter() - wall0, 1e-9))
+        if diag is not None:
+            info.update(diagnostic=diag)
+        info.write()
+        bar.close(status)
+        return dict(info.data)
+
+    def _mass_by_phase(self) -> dict[str, float]:
+        ph = self.state.phase.numpy()[: self.state.n]
+        t = self.model.table
+        return {name: float(np.sum(ph == k) * t.mass[k]) for k, name in enumerate(t.names)}
+
+    def write_snapshot(self, run_dir: Path) -> str:
+        h = self.state.host()
+        return write_snapshot(run_dir, step=self.step_count, time=self.time, dx=self.scene.dx, h=self.scene.h,
+                              phase_names=self.model.table.names, fields=h)

@@ -1,0 +1,3 @@
+from scourhpc.sweep.cli import main
+
+raise SystemExit(main())

@@ -75,8 +75,9 @@ KEY_UNITS: dict[str, str] = {
     "hbp_n": "1",
     "porosity": "1",
     "permeability": "m2",
-    "gauge_interval": "s",
-    "profile_interval": "s",
+    "output.gauge_interval": "s",
+    "output.profile_interval": "s",
+    "output.snapshot_interval": "s",
 }
 
 SWEEP_KEYS = {"name", "base", "combine", "ranks", "device", "walltime", "end_time", "phase", "out",

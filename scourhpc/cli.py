@@ -1,0 +1,218 @@
+"""`scourhpc` command line (also `python -m scourhpc`). Exit codes: 0 ok, 1 failure, 2 bad input, 3 unstable."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+from scourhpc import __version__
+from scourhpc.scene import SceneError, case_names, case_text, load_scene
+
+EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE = 0, 1, 2, 3
+MPI_ENV = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS", "SLURM_STEP_NUM_TASKS")
+
+
+def _die(msg: str, code: int = EXIT_INPUT) -> int:
+    print(f"scourhpc: error: {msg}", file=sys.stderr)
+    return code
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse's own exit code is 2 already; keep its one-line style
+        self.print_usage(sys.stderr)
+        raise SystemExit(_die(message))
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="scourhpc", description="Two-phase liquid-sediment SPH on GPUs (Fourtakas & Rogers 2016)")
+    p.add_argument("--version", action="version", version=f"scourhpc {__version__}")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    c = sub.add_parser("cases", help="list, show or copy the built-in scenes")
+    c.add_argument("action", nargs="?", choices=("list", "show", "copy"), default="list")
+    c.add_argument("name", nargs="?")
+    c.add_argument("path", nargs="?")
+    k = sub.add_parser("check", help="validate a scene and print what a run would do")
+    k.add_argument("scene")
+    k.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    r = sub.add_parser("run", help="run a scene")
+    r.add_argument("scene")
+    r.add_argument("--out", help="run directory (default runs/<scene>-<timestamp>)")
+    r.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N")
+    r.add_argument("--end-time", type=float)
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    r.add_argument("--resume", metavar="SNAPSHOT", help="start from a snapshot (.h5) or a run directory's last one")
+    r.add_argument("--no-progress", action="store_true")
+    for name in ("sweep", "collect"):
+        s = sub.add_parser(name, help=f"{name} parameter sweeps (see workflows/README.md)", add_help=False)
+        s.add_argument("rest", nargs=argparse.REMAINDER)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in ("sweep", "collect"):
+        from scourhpc.sweep import cli as sweep_cli
+
+        return (sweep_cli.sweep_main if argv[0] == "sweep" else sweep_cli.collect_main)(argv[1:])
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as e:
+        return int(e.code or 0)
+    try:
+        if args.cmd == "cases":
+            return cmd_cases(args)
+        if args.cmd == "check":
+            return cmd_check(args)
+        if args.cmd == "run":
+            return cmd_run(args)
+    except SceneError as e:
+        return _die(str(e))
+    return EXIT_FAIL
+
+
+def cmd_cases(args) -> int:
+    if args.action == "list":
+        from scourhpc.scene import load_scene_dict
+
+        for n in case_names():
+            d = load_scene_dict(n).get("scene", {})
+            print(f"{n:24s} {d.get('description', '')}")
+        return EXIT_OK
+    if not args.name:
+        return _die(f"cases {args.action}: give a scene name ({', '.join(case_names())})")
+    text = case_text(args.name)
+    if args.action == "show":
+        print(text, end="")
+        return EXIT_OK
+    dest = Path(args.path or f"{args.name}.toml")
+    if dest.is_dir():
+        dest = dest / f"{args.name}.toml"
+    if dest.exists():
+        return _die(f"cases copy: {dest} exists; choose another path or remove it")
+    dest.write_text(text)
+    print(f"wrote {dest}")
+    return EXIT_OK
+
+
+def summary(scene) -> list[str]:
+    """What `check` prints: particles, resolution, sound speeds, time step, effects, memory."""
+    from scourhpc.build import build_particles
+    from scourhpc.phases import build_table
+    from scourhpc.plan import resolve
+
+    table = build_table(scene)
+    parts = build_particles(scene, table)
+    plan, effects = resolve(scene)
+    lines = [f"scene        {scene.name} ({scene.dim}-D): {scene.description}"]
+    counts = {name: int((parts.phase == k).sum()) for k, name in enumerate(table.names)}
+    lines.append("particles    " + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"  (total {parts.n})")
+    lines.append(f"resolution   dx = {scene.dx:g} m, h = {scene.h:g} m (h/dx = {scene.h_over_dx:g}), "
+                 f"support 2h = {2 * scene.h:g} m")
+    lines.append("sound speed  " + ", ".join(f"{n} c0 = {c:.4g} m/s" for n, c in zip(table.names, table.c0)))
+    g = math.sqrt(sum(x * x for x in scene.gravity))
+    lim = {"force": scene.courant * math.sqrt(scene.h / g) if g > 0 else math.inf,
+           "sound": scene.courant * scene.h / float(table.c0.max())}
+    nu = (table.mu / table.rho0)[table.kind < 2].max() if plan.laminar else 0.0
+    if nu > 0:
+        lim["viscous"] = scene.viscous_number * scene.h**2 / nu
+    crit = min(lim, key=lim.get)
+    lines.append(f"time step    ~{lim[crit]:.3g} s, limited by the {crit} criterion (eq. 3.9); "
+                 f"~{math.ceil(scene.end_time / lim[crit])} steps to t = {scene.end_time:g} s")
+    lines.append("effects")
+    for e in effects:
+        lines.append(f"  {e.name:22s} {e.reason}")
+    bpp = 24 + 16 + 16 + 4 + 4  # posd, pos, vel, phase, id
+    bpp = 2 * bpp + 24 + 16 + 12 + 4 + 16  # double buffers, step-start copy, rates, sort keys
+    if plan.laminar:
+        bpp += 24
+    mem = bpp * parts.n
+    from scourhpc.model import make_grid
+
+    _, shape, _ = make_grid(scene)
+    mem += 4 * int(shape[0] * shape[1] * shape[2])
+    lines.append(f"memory       ~{mem / 2**20:.1f} MiB on the device ({bpp} B/particle + cell table "
+                 f"{shape[0]}x{shape[1]}x{shape[2]})")
+    return lines
+
+
+def cmd_check(args) -> int:
+    scene = load_scene(args.scene, args.set)
+    print("\n".join(summary(scene)))
+    print("valid")
+    return EXIT_OK
+
+
+def pick_device(spec: str, local_rank: int = 0) -> str:
+    import warp as wp
+
+    wp.init()
+    n = wp.get_cuda_device_count()
+    if spec == "auto":
+        return f"cuda:{local_rank % n}" if n else "cpu"
+    if spec == "cpu":
+        return "cpu"
+    if spec.startswith("cuda"):
+        if n == 0:
+            raise SceneError(f"--device {spec}: no CUDA device here; use --device cpu or auto")
+        if spec == "cuda":
+            return f"cuda:{local_rank % n}"
+        try:
+            k = int(spec.split(":", 1)[1])
+        except ValueError:
+            raise SceneError(f"--device {spec}: expected cuda:N with N an integer") from None
+        if not 0 <= k < n:
+            raise SceneError(f"--device {spec}: only {n} CUDA device(s) here (cuda:0..cuda:{n - 1})")
+        return spec
+    raise SceneError(f"--device {spec}: use auto, cpu, cuda or cuda:N")
+
+
+def _under_mpi() -> bool:
+    return any(os.environ.get(k) for k in MPI_ENV)
+
+
+def cmd_run(args) -> int:
+    import warp as wp
+
+    wp.config.quiet = True
+    scene = load_scene(args.scene, args.set)
+    if args.end_time is not None:
+        if not args.end_time > 0:
+            return _die(f"--end-time {args.end_time}: must be > 0")
+        scene.end_time = args.end_time
+    out = Path(args.out or f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if _under_mpi():
+        from scourhpc.parallel.run import run_parallel
+
+        return run_parallel(scene, args, out)
+    device = pick_device(args.device)
+    from scourhpc.solver import Solver
+
+    particles = None
+    start_time = 0.0
+    if args.resume:
+        from scourhpc.restart import particles_from_snapshot
+
+        particles, start_time, _ = particles_from_snapshot(args.resume, scene)
+    solver = Solver(scene, device, particles=particles)
+    solver.time = start_time
+    print(f"scourhpc {__version__}: {scene.name} on {device}, {solver.state.n} particles -> {out}", file=sys.stderr)
+    try:
+        info = solver.run(out, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        return _die("interrupted; run.json says failed, last snapshot kept", EXIT_FAIL)
+    except Exception as e:  # unexpected: keep the one-line message, the run.json already says failed
+        return _die(f"{type(e).__name__}: {e} (run.json marked failed)", EXIT_FAIL)
+    if info["status"] == "unstable":
+        d = info.get("diagnostic", {})
+        print(f"scourhpc: unstable at step {d.get('step')} t = {d.get('time')}: {d.get('message')}", file=sys.stderr)
+        for w in d.get("worst", [])[:5]:
+            print(f"  particle {w}", file=sys.stderr)
+        print(f"outputs in {out} (last good state in particles/)", file=sys.stderr)
+        return EXIT_UNSTABLE
+    print(f"completed: {info['steps']} steps, t = {info['simulated_time']:.4g} s, wall {info['wall_time']:.1f} s; "
+          f"outputs in {out}/ (gauges.nc, particles/, run.json)")
+    return EXIT_OK

@@ -1,0 +1,36 @@
+"""Resume from a particle snapshot (the last good state an unstable or interrupted run leaves behind)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from scourhpc.build import Particles
+from scourhpc.io import latest_snapshot, read_snapshot
+from scourhpc.scene import Scene, SceneError
+
+
+def particles_from_snapshot(path: str | Path, scene: Scene) -> tuple[Particles, float, int]:
+    """(particles, time, step) from a snapshot file or the newest snapshot of a run directory."""
+    p = Path(path)
+    if p.is_dir():
+        snap = latest_snapshot(p)
+        if snap is None:
+            raise SceneError(f"--resume {path}: no particles/snap_*.h5 in that run directory")
+        p = Path(snap)
+    if not p.is_file():
+        raise SceneError(f"--resume {path}: no such snapshot file")
+    fields, attrs = read_snapshot(p)
+    if fields["position"].shape[1] != scene.dim:
+        raise SceneError(f"--resume {path}: the snapshot is {fields['position'].shape[1]}-D, the scene {scene.dim}-D")
+    names = [str(n) for n in attrs["phase_names"]]
+    phase = fields["phase"].astype(np.int32)
+    # map snapshot phase ids onto this scene's table (walls are always last)
+    expected = [ph.name for ph in scene.phases] + ["wall"]
+    if names != expected:
+        raise SceneError(f"--resume {path}: snapshot phases {names} differ from the scene's {expected}")
+    parts = Particles(position=fields["position"].astype(np.float64), velocity=fields["velocity"].astype(np.float64),
+                      density=fields["density"].astype(np.float64), phase=phase,
+                      id=fields["id"].astype(np.int32))
+    return parts, float(attrs["time"]), int(attrs["step"])

@@ -1,0 +1,60 @@
+"""An independent float64 numpy implementation of the core SPH step (all pairs, no cells), for tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from scourhpc.effects import kernel
+
+
+def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0):
+    """(du/dt, drho/dt) for 3-component x, u (z = 0 in 2-D); t is a PhaseTable."""
+    rho0, B, gam = t.rho0[phase], t.B[phase], t.gamma[phase]
+    p = B * ((rho / rho0) ** gam - 1.0)
+    m = t.mass[phase]
+    xij = x[:, None, :] - x[None, :, :]
+    r = np.linalg.norm(xij, axis=2)
+    near = (r < 2 * h) & (r > 0)
+    q = r / h
+    F = np.where(near, -5.0 * kernel.alpha_d(dim, h) * (1 - q / 2) ** 3 / h**2, 0.0)
+    gw = F[:, :, None] * xij  # grad_i W_ij
+    V = m / rho
+    uij = u[:, None, :] - u[None, :, :]
+    drho = rho * np.einsum("j,ijk,ijk->i", V, uij, gw)
+    if delta > 0:
+        same = phase[:, None] == phase[None, :]
+        coef = delta * h * t.c0[phase] * t.delta[phase]
+        r2 = r**2
+        psi_dot = 2 * (rho[None, :] - rho[:, None]) * (-F * r2) / (r2 + 0.1 * h * h)
+        drho += coef * np.sum(np.where(same & near, V[None, :] * psi_dot, 0.0), axis=1)
+    acc = -np.einsum("j,ij,ijk->ik", m, (p[:, None] + p[None, :]) / (rho[:, None] * rho[None, :]), gw)
+    if laminar:
+        G = np.einsum("j,ija,ijb->iab", V, -uij, gw)
+        e = 0.5 * (G + np.swapaxes(G, 1, 2)) - np.trace(G, axis1=1, axis2=2)[:, None, None] / 3 * np.eye(3)
+        tau = 2 * t.mu[phase][:, None, None] * e
+        ts = tau[:, None, :, :] + tau[None, :, :, :]
+        acc += np.einsum("j,ij,ijab,ijb->ia", m, 1.0 / (rho[:, None] * rho[None, :]), ts, gw)
+    if alpha > 0:
+        ux = np.sum(uij * xij, axis=2)
+        mu = h * ux / (r**2 + 0.01 * h * h)
+        c = t.c0[phase]
+        pi = np.where(near & (ux < 0), -alpha * 0.5 * (c[:, None] + c[None, :]) * mu
+                      / (0.5 * (rho[:, None] + rho[None, :])), 0.0)
+        acc += -np.einsum("j,ij,ijk->ik", m, pi, gw)
+    acc += np.asarray(gravity)
+    return acc, drho
+
+
+def step(x, u, rho, phase, t, h, dim, delta, gravity, dt, **kw):
+    """One predictor-corrector step (section 3.2.3) with DBC walls (mobile = 0, rho >= rho_min)."""
+    mob = t.mobile[phase][:, None]
+    rmin = t.rho_min[phase]
+    a, d = rates(x, u, rho, phase, t, h, dim, delta, gravity, **kw)
+    xh = x + 0.5 * dt * u * mob
+    uh = u + 0.5 * dt * a * mob
+    rh = np.maximum(rho + 0.5 * dt * d, rmin)
+    a, d = rates(xh, uh, rh, phase, t, h, dim, delta, gravity, **kw)
+    u1 = u + dt * a * mob
+    r1 = np.maximum(rho + dt * d, rmin)
+    x1 = x + dt * (u + 0.5 * dt * a) * mob
+    return x1, u1, r1

@@ -15,6 +15,7 @@ import xarray as xr
 from test_sweep_helpers import calls, fake_solver, read_json, sweep_file, write_run
 
 from scourhpc.sweep import executors
+from scourhpc.sweep.analysis import failed_members
 from scourhpc.sweep.cli import collect_main, main, status_main, sweep_main
 from scourhpc.sweep.collect import collect, write_netcdf
 from scourhpc.sweep.members import expand, member_name, prepare, run_status
@@ -228,7 +229,7 @@ def test_collect_grid_with_different_dx_and_a_failure(tmp_path):
     assert ds["time"].attrs["units"] == "s" and ds["x"].attrs["units"] == "m"
     assert ds["gauge"].values.tolist() == ["G1", "G2"] and ds["gauge_x"].values.tolist() == [0.1, 0.3]
     assert ds["probe_y"].values.tolist() == [0.01]
-    assert ds.attrs["failed_members"] == ["nu=0.002_dx=0.01"] and ds.attrs["Conventions"] == "CF-1.8"
+    assert ds.attrs["failed_members"] == "nu=0.002_dx=0.01" and ds.attrs["Conventions"] == "CF-1.8"
     t = ds["time"].values
     assert np.allclose(t, np.arange(6) * 0.01)                    # the first completed member's axis
     wl = ds["water_level"].sel(gauge="G1")
@@ -256,7 +257,7 @@ def test_collect_grid_with_different_dx_and_a_failure(tmp_path):
     # round trip through netCDF: xarray opens it with the same content
     nc = write_netcdf(ds, tmp_path / "sweep.nc")
     back = xr.open_dataset(nc)
-    assert list(back.attrs["failed_members"]) == ["nu=0.002_dx=0.01"]
+    assert failed_members(back) == ["nu=0.002_dx=0.01"] and back.attrs["n_failed"] == 1
     assert back["device"].sel(nu=1e-3, dx=0.01).item() == "cpu"
     xr.testing.assert_allclose(back["water_level"], ds["water_level"])
     assert not list(tmp_path.glob(".sweep.nc.tmp*"))
@@ -281,7 +282,7 @@ def test_collect_zip_union_time_and_loose_runs(tmp_path):
     assert ds["member"].values.tolist() == ["dx=0.02_ranks=1", "dx=0.01_ranks=2"]
     assert ds["dx"].dims == ("member",) and ds["ranks"].values.tolist() == [1, 2]
     assert ds.sizes["time"] == 12 and "union" in ds.attrs["time_alignment"]
-    assert ds.attrs["failed_members"] == []
+    assert ds.attrs["failed_members"] == ""
     # run directories not made by a sweep: parameters read from their run.json scene
     loose = []
     for i, dx in enumerate([0.02, 0.01]):
@@ -340,7 +341,7 @@ def test_local_sweep_restart_and_failure(tmp_path, fake_env, capsys):
     assert attempt["exit_code"] == 2 and attempt["command"][:3] == [executors.find_mpiexec(), "-n", "2"]
     ds = xr.open_dataset(out / "sweep.nc")
     assert ds["water_level"].dims == ("dx", "ranks", "time", "gauge")
-    assert sorted(ds.attrs["failed_members"]) == ["dx=-1_ranks=1", "dx=-1_ranks=2"]
+    assert failed_members(ds) == ["dx=-1_ranks=1", "dx=-1_ranks=2"]
     assert np.isnan(ds["water_level"].sel(dx=-1.0)).all()
     assert ds["exit_code"].sel(dx=-1.0).values.tolist() == [2, 2]
     assert ds["ranks"].sel(dx=0.01).values.tolist() == [1, 2]     # what run.json says the run used
@@ -379,7 +380,7 @@ def test_walltime_stops_a_member(tmp_path, fake_env):
     assert read_json(d / "attempt.json")["status"] == "timeout" and run_status(d) == "missing"
     assert "walltime" in (d / "stderr.log").read_text()
     ds = collect([tmp_path / "o"])
-    assert ds["status"].item() == "timeout" and ds.attrs["failed_members"] == ["dx=0.02"]
+    assert ds["status"].item() == "timeout" and ds.attrs["failed_members"] == "dx=0.02"
 
 
 def test_dry_run_and_cli_errors(tmp_path, fake_env, capsys):

@@ -159,6 +159,12 @@ def reference_from_function(func: Callable[[np.ndarray], np.ndarray], coord: str
                         name="reference", attrs={"units": units})
 
 
+def failed_members(ds: xr.Dataset) -> list[str]:
+    """Names of the members that did not complete (attribute `failed_members`, space-separated)."""
+    v = ds.attrs.get("failed_members", "")
+    return v.split() if isinstance(v, str) else [str(x) for x in np.atleast_1d(v)]
+
+
 def param_dims(ds: xr.Dataset) -> list[str]:
     """The sweep-parameter dimensions of a collected dataset (in order)."""
     return [d for d in ds.attrs.get("sweep_dims", "").split() if d in ds.dims]

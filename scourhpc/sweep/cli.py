@@ -92,9 +92,8 @@ def collect_main(argv: list[str]) -> int:
         print(f"scourhpc collect: {e}", file=sys.stderr)
         return 2
     print(f"wrote {path}: {summary(ds)}")
-    failed = ds.attrs.get("failed_members", [])
-    if failed:
-        print(f"not completed: {' '.join(failed)}")
+    if ds.attrs.get("failed_members"):
+        print(f"not completed: {ds.attrs['failed_members']}")
     return 0
 
 

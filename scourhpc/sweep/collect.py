@@ -316,8 +316,10 @@ def collect(paths: list[str | Path], *, time_axis: str = "first", x: np.ndarray 
         "sweep_layout": kind,
         "sweep_dims": " ".join(names) if kind == "grid" else "member",
         "sweep_parameters": " ".join(names),
-        "members": [r.name for r in runs],
-        "failed_members": failed,
+        # space-separated names (member names have no spaces): netCDF gives one-element lists back as
+        # plain strings, so a string is the only form that reads back the same; see analysis.failed_members
+        "members": " ".join(r.name for r in runs),
+        "failed_members": " ".join(failed),
         "n_failed": len(failed),
         **notes,
     })
@@ -476,10 +478,6 @@ def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     out = ds.copy()
-    # netCDF attributes cannot hold empty lists; an empty string says "none" as clearly
-    for k, v in list(out.attrs.items()):
-        if isinstance(v, list):
-            out.attrs[k] = [str(x) for x in v] if v else ""
     enc = {k: {"zlib": True, "complevel": 4} for k, v in out.data_vars.items() if v.dtype.kind == "f"}
     try:
         out.to_netcdf(tmp, engine="netcdf4", encoding=enc)
@@ -491,6 +489,5 @@ def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
 
 
 def summary(ds: xr.Dataset) -> str:
-    failed = ds.attrs.get("failed_members", [])
-    dims = {k: v for k, v in ds.sizes.items()}
-    return f"{len(ds.attrs.get('members', []))} member(s), {len(failed)} failed; dims {json.dumps(dims)}"
+    n = len(str(ds.attrs.get("members", "")).split())
+    return f"{n} member(s), {ds.attrs.get('n_failed', 0)} failed; dims {json.dumps(dict(ds.sizes))}"

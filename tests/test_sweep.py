@@ -344,7 +344,7 @@ def test_local_sweep_restart_and_failure(tmp_path, fake_env, capsys):
     assert failed_members(ds) == ["dx=-1_ranks=1", "dx=-1_ranks=2"]
     assert np.isnan(ds["water_level"].sel(dx=-1.0)).all()
     assert ds["exit_code"].sel(dx=-1.0).values.tolist() == [2, 2]
-    assert ds["ranks"].sel(dx=0.01).values.tolist() == [1, 2]     # what run.json says the run used
+    assert ds["run_ranks"].sel(dx=0.01).values.tolist() == [1, 2]     # what run.json says the run used
     assert np.allclose(ds["water_level"].sel(dx=0.01, ranks=2, gauge="G1"), 1.0 + ds["time"])
 
     log.unlink()

@@ -8,7 +8,8 @@ Layout of the result (documented in workflows/README.md):
 - profiles: bed_level / free_surface(..., profile_time, section, x) [m], on the finest member's x grid
   (others interpolated) and their own time axis `profile_time` (profiles are often written less often).
 - per run: status, wall_time [s], steps, simulated_time [s], particles, ranks, device, exit_code,
-  particles_per_phase(..., phase), pass_time(..., pass) [s].
+  particles_per_phase(..., phase), pass_time(..., pass) [s]; where ranks or device is itself swept (a
+  coordinate), the value the run reports is run_ranks / run_device.
 Members that did not complete hold NaN (and "" for strings) and are listed in the `failed_members`
 attribute, with the reason in `status`.
 """
@@ -456,10 +457,14 @@ def _scalars(ds: xr.Dataset, runs: list[MemberRun], pos: dict, shape: tuple, lea
         if isinstance(r.meta.get("time_per_pass"), dict):
             for j, p in enumerate(passes):
                 per_pass[i + (j,)] = _number(r.meta["time_per_pass"].get(p))
+    def name(k: str) -> str:
+        # a swept `ranks` or `device` is a coordinate; what the run reports goes beside it as run_<name>
+        return f"run_{k}" if k in ds.coords else k
+
     for k, (units, long_name) in floats.items():
-        ds[k] = (lead_dims, arrays[k], {"units": units, "long_name": long_name})
-    ds["status"] = (lead_dims, status.astype(str), {"long_name": "run status (run.json, or missing)"})
-    ds["device"] = (lead_dims, device.astype(str), {"long_name": "device(s) the ranks ran on"})
+        ds[name(k)] = (lead_dims, arrays[k], {"units": units, "long_name": long_name})
+    ds[name("status")] = (lead_dims, status.astype(str), {"long_name": "run status (run.json, or missing)"})
+    ds[name("device")] = (lead_dims, device.astype(str), {"long_name": "device(s) the ranks ran on"})
     if phases:
         ds["particles_per_phase"] = (lead_dims + ("phase",), per_phase,
                                      {"units": "1", "long_name": "number of particles per phase"})

@@ -168,7 +168,7 @@ def make_passes(plan: Plan) -> Passes:
             tau_i = unpack(tau_a[i], tau_b[i])
         c = cell_coord(xi, grid)
         acc = wp.vec3()
-        drho = 0.0
+        drho = float(0.0)
         for dz in range(Z0, Z1):
             for dy in range(-1, 2):
                 if wp.static(PER):

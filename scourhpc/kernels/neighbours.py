@@ -50,7 +50,7 @@ def cell_keys(pos: wp.array(dtype=wp.vec4), g: Grid, keys: wp.array(dtype=wp.int
 def cell_starts(keys: wp.array(dtype=wp.int32), n: int, starts: wp.array(dtype=wp.int32)):
     """starts[c] = first sorted index with key >= c (lower bound), for c in [0, ncells]."""
     c = wp.tid()
-    lo = 0
+    lo = int(0)
     hi = n
     while lo < hi:
         mid = (lo + hi) // 2

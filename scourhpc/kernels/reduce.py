@@ -16,7 +16,7 @@ REDUCE_THREADS = 65536
 def max_force(acc: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow),
               n: int, nthreads: int, out: wp.array(dtype=float)):
     t = wp.tid()
-    m = 0.0
+    m = float(0.0)
     i = t
     while i < n:
         a = acc[i] * rows[phase[i]].mobile
@@ -31,9 +31,9 @@ def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), phas
     """out = [kinetic energy of mobile particles, max |u|^2, count of non-finite values, max |rho/rho0 - 1|]."""
     t = wp.tid()
     ke = wp.float64(0.0)
-    umax = 0.0
-    bad = 0.0
-    dev = 0.0
+    umax = float(0.0)
+    bad = float(0.0)
+    dev = float(0.0)
     i = t
     while i < n:
         row = rows[phase[i]]

@@ -57,7 +57,7 @@ def front_position(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32)
     p = pos[i]
     x = wp.vec3(p[0], p[1], p[2])
     c = cell_coord(x, grid)
-    count = 0
+    count = int(0)
     z0 = -three_d
     for dz in range(z0, three_d + 1):
         for dy in range(-1, 2):

@@ -198,3 +198,121 @@ def _fmt(v) -> str:
     if isinstance(v, float | np.floating):
         return f"{float(v):.4g}" if math.isfinite(v) else str(v)
     return str(v)
+
+
+# ------------------------------------------------------------------ series selection and references
+
+def select_series(ds: xr.Dataset, var: str, *, gauge: str | None = None, probe: str | None = None,
+                  section: str | None = None, profile_time: float | None = None) -> tuple[xr.DataArray, str]:
+    """One 1-D series per member: a gauge/probe time series or a profile along x at one time.
+
+    Returns (array over the parameter dims + the series dim, series dim name). Without a gauge/probe/section
+    name the first one is taken; profiles default to the last profile time.
+    """
+    if var not in ds:
+        have = ", ".join(v for v in ds.data_vars if v in GAUGE_VARS + PROFILE_VARS)
+        raise ValueError(f"no variable {var!r} in the dataset (have: {have})")
+    da = ds[var]
+    for dim, name in (("gauge", gauge), ("probe", probe), ("section", section)):
+        if dim in da.dims:
+            if name is None:
+                da = da.isel({dim: 0})
+            elif name not in da[dim].values.tolist():
+                raise ValueError(f"no {dim} {name!r} (have: {', '.join(map(str, da[dim].values))})")
+            else:
+                da = da.sel({dim: name})
+    for tdim in ("profile_time", "time"):
+        if tdim in da.dims and "x" in da.dims:
+            da = da.isel({tdim: -1}) if profile_time is None else da.sel({tdim: profile_time},
+                                                                         method="nearest")
+    along = "x" if "x" in da.dims else "time"
+    return da, along
+
+
+def reference_from_run(run_dir: str | Path, var: str, **select) -> xr.DataArray:
+    """The same series from another run directory (e.g. a fine-resolution or a measured-geometry run)."""
+    run_dir = Path(run_dir)
+    fname = "profiles.nc" if var in PROFILE_VARS else "gauges.nc"
+    with xr.open_dataset(run_dir / fname) as f:
+        ds = f.load()
+    if var in PROFILE_VARS and "time" in ds.dims:
+        ds = ds.rename({"time": "profile_time"})
+    ref, _ = select_series(ds, var, **select)
+    return ref.drop_vars([c for c in ref.coords if c not in ref.dims]).rename("reference")
+
+
+def reference_from_member(ds: xr.Dataset, series: xr.DataArray, member: str) -> xr.DataArray:
+    """A member of the sweep itself as the reference: by folder name or by 'dim=value,dim=value'."""
+    dims = param_dims(ds)
+    if "=" in member and "member" not in series.dims:
+        sel = {}
+        for part in member.split(","):
+            k, _, v = part.partition("=")
+            k = k.strip()
+            if k not in dims:
+                raise ValueError(f"reference member: {k!r} is not a sweep dimension ({', '.join(dims)})")
+            coord = ds[k]
+            sel[k] = type(coord.values.tolist()[0])(v) if coord.dtype.kind in "iuf" else v
+        ref = series.sel(sel, method="nearest") if all(ds[k].dtype.kind in "iuf" for k in sel) else series.sel(sel)
+    else:
+        names = str(ds.attrs.get("members", "")).split()
+        if member not in names:
+            raise ValueError(f"reference member {member!r} is not in this sweep")
+        stacked = stack_members(series, ds)
+        if "member" in series.dims:
+            ref = series.sel(member=member)
+        else:
+            idx = _member_index(ds, member)
+            ref = stacked.isel(member=idx) if idx is not None else None
+            if ref is None:
+                raise ValueError(f"reference member {member!r} is not on the parameter grid")
+    if ref.isnull().all():
+        raise ValueError(f"reference member {member!r} has no data (did it fail?)")
+    drop = [c for c in ref.coords if c not in ref.dims]
+    return ref.drop_vars(drop).rename("reference")
+
+
+def _member_index(ds: xr.Dataset, member: str) -> int | None:
+    """Position of a member (by name) in the stacked parameter grid, through its status entry."""
+    names = str(ds.attrs.get("members", "")).split()
+    dims = param_dims(ds)
+    if not dims or member not in names or "member_name" not in ds:
+        return None
+    flat = ds["member_name"].stack(member=dims).values.tolist()
+    return flat.index(member) if member in flat else None
+
+
+def error_table(ds: xr.Dataset, err: xr.DataArray) -> xr.Dataset:
+    """Errors side by side with what each member cost (wall time, particles, steps, ranks, device)."""
+    out = xr.Dataset({"rms_error": err})
+    for k in ("wall_time", "particles", "steps", "ranks", "run_ranks", "device", "run_device", "status",
+              "status", "run_status", "member_name"):
+        if k in ds and set(ds[k].dims) <= set(err.dims):
+            out[k] = ds[k]
+    out.attrs = {"Conventions": "CF-1.8", "sweep_dims": ds.attrs.get("sweep_dims", ""),
+                 "members": ds.attrs.get("members", ""), "failed_members": ds.attrs.get("failed_members", "")}
+    return out
+
+
+def table_rows(table: xr.Dataset) -> tuple[list[str], list[list]]:
+    """Header and rows (one per member) of an error table, for CSV output."""
+    dims = param_dims(table)
+    stacked = stack_members(table, table)
+    cols = [d for d in dims if d in stacked.coords] if dims else ["member"]
+    cols = cols or ["member"]
+    vars_ = [v for v in table.data_vars]
+    header = cols + vars_
+    rows = []
+    for i in range(stacked.sizes["member"]):
+        row = [_plain(stacked[c].values[i]) for c in cols]
+        row += [_plain(stacked[v].values[i]) for v in vars_]
+        rows.append(row)
+    return header, rows
+
+
+def _plain(v):
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return ""
+    return v

@@ -17,6 +17,7 @@ class Plan:
     laminar: bool  # Newtonian stress form, eqs. 3.11-3.13 (adds the velocity-gradient pass)
     artificial: bool  # Monaghan artificial viscosity
     delta_sph: bool  # eqs. 3.15-3.17
+    delta_hydrostatic: bool  # Fourtakas et al. (2019) hydrostatic correction of the delta-SPH term
     gravity: bool
     periodic_x: bool
 
@@ -57,13 +58,14 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                               "declared physics.viscosity = \"artificial\"", {"alpha": ph.artificial_alpha}))
     delta = ph.delta_sph > 0.0
     if delta:
-        effects.append(Effect("delta_sph", "delta_sph", "declared physics.delta_sph > 0: eqs. 3.15-3.17, per phase",
-                              {"delta": ph.delta_sph}))
+        effects.append(Effect("delta_sph", "delta_sph", "declared physics.delta_sph > 0: eqs. 3.15-3.17, per phase"
+                              f" ({ph.delta_sph_variant})", {"delta": ph.delta_sph, "variant": ph.delta_sph_variant}))
     periodic = "x" in scene.periodic
     if periodic:
         effects.append(Effect("periodic_x", "-", "declared domain.periodic = [\"x\"]",
                               {"length": scene.domain_max[0] - scene.domain_min[0]}))
-    plan = Plan(dim=scene.dim, laminar=laminar, artificial=artificial, delta_sph=delta, gravity=gravity,
+    plan = Plan(dim=scene.dim, laminar=laminar, artificial=artificial, delta_sph=delta,
+                delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
                 periodic_x=periodic)
     return plan, effects
 

@@ -98,6 +98,7 @@ class Physics:
     viscosity: str  # "laminar" | "artificial" | "none"
     artificial_alpha: float
     delta_sph: float  # delta_d of eq. 3.16; 0 switches the effect off
+    delta_sph_variant: str  # "fourtakas" (hydrostatic-corrected, default) | "molteni" (eq. 3.17 as printed)
     les: bool
     shifting: bool
     shifting_a: float
@@ -501,6 +502,7 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         viscosity=ph.get("viscosity", str, "laminar", choices=("laminar", "artificial", "none")),
         artificial_alpha=ph.positive("artificial_alpha", 0.01),
         delta_sph=ph.positive("delta_sph", 0.1, allow_zero=True),
+        delta_sph_variant=ph.get("delta_sph_variant", str, "fourtakas", choices=("fourtakas", "molteni")),
         les=ph.get("les", bool, False),
         shifting=ph.get("shifting", bool, False),
         shifting_a=ph.positive("shifting_a", 2.0),

@@ -7,7 +7,7 @@ import numpy as np
 from scourhpc.effects import kernel
 
 
-def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0):
+def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, hydrostatic=True):
     """(du/dt, drho/dt) for 3-component x, u (z = 0 in 2-D); t is a PhaseTable."""
     rho0, B, gam = t.rho0[phase], t.B[phase], t.gamma[phase]
     p = B * ((rho / rho0) ** gam - 1.0)
@@ -25,7 +25,10 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0):
         same = phase[:, None] == phase[None, :]
         coef = delta * h * t.c0[phase] * t.delta[phase]
         r2 = r**2
-        psi_dot = 2 * (rho[None, :] - rho[:, None]) * (-F * r2) / (r2 + 0.1 * h * h)
+        drho_h = 0.0
+        if hydrostatic:
+            drho_h = -t.rho0[phase][:, None] * np.einsum("k,ijk->ij", np.asarray(gravity), xij) / t.c0[phase][:, None] ** 2
+        psi_dot = 2 * (rho[None, :] - rho[:, None] - drho_h) * (-F * r2) / (r2 + 0.1 * h * h)
         drho += coef * np.sum(np.where(same & near, V[None, :] * psi_dot, 0.0), axis=1)
     acc = -np.einsum("j,ij,ijk->ik", m, (p[:, None] + p[None, :]) / (rho[:, None] * rho[None, :]), gw)
     if laminar:

@@ -5,6 +5,12 @@ D_i = delta h c0 sum_j (m_j / rho_j) psi_ij . grad_i W_ij,  psi_ij = 2 (rho_j - 
 The paper prints x_ij; with x_ij = x_i - x_j (our convention for grad_i W) the diffusive sign needs x_ji, so
 the term below uses -x_ij: with grad_i W = F x_ij (F < 0), psi . grad W = 2 (rho_j - rho_i) (-F r^2) / (r^2 + eta^2)
 which moves density from dense to light neighbours.
+
+Variant "fourtakas" (default; Fourtakas et al. 2019, the DualSPHysics DDT 2): diffuse only the departure from
+hydrostatics, rho_j - rho_i - (rho_j^H - rho_i^H). The plain eq. 3.17 ("molteni") diffuses the hydrostatic
+gradient itself where the kernel is truncated at the free surface, which lowers the bed pressure of a column at
+rest by ~4 % at 20 particles per depth (measured with hydrostatic2d); the correction removes that drift. To first
+order in p/B, rho_j^H - rho_i^H = rho0 (p_j^H - p_i^H) / (gamma B) = -rho0 g . x_ij / c0^2.
 """
 
 from __future__ import annotations
@@ -14,11 +20,17 @@ import warp as wp
 
 
 @wp.func
-def delta_pair(coef: float, vol_j: float, rho_i: float, rho_j: float, f: float, r2: float, eta2: float) -> float:
-    # coef = delta_d h c0_i
-    return coef * vol_j * 2.0 * (rho_j - rho_i) * (-f * r2) / (r2 + eta2)
+def delta_pair(coef: float, vol_j: float, rho_i: float, rho_j: float, drho_h: float, f: float, r2: float,
+               eta2: float) -> float:
+    # coef = delta_d h c0_i; drho_h = rho_j^H - rho_i^H (0 for the plain eq. 3.17)
+    return coef * vol_j * 2.0 * (rho_j - rho_i - drho_h) * (-f * r2) / (r2 + eta2)
 
 
-def delta_np(coef, vol_j, rho_i, rho_j, xij, grad_w, h):
-    psi = 2.0 * (rho_j - rho_i)[:, None] * (-xij) / (np.sum(xij**2, axis=1) + 0.1 * h * h)[:, None]
+@wp.func
+def hydrostatic_drho(rho0: float, c0: float, gravity: wp.vec3, xij: wp.vec3) -> float:
+    return -rho0 * wp.dot(gravity, xij) / (c0 * c0)
+
+
+def delta_np(coef, vol_j, rho_i, rho_j, xij, grad_w, h, drho_h=0.0):
+    psi = 2.0 * (rho_j - rho_i - drho_h)[:, None] * (-xij) / (np.sum(xij**2, axis=1) + 0.1 * h * h)[:, None]
     return coef * np.sum(vol_j * np.sum(psi * grad_w, axis=1))

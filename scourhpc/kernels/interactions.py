@@ -18,7 +18,7 @@ import warp as wp
 
 from scourhpc.effects.artificial_viscosity import artificial_pair
 from scourhpc.effects.continuity import continuity_pair
-from scourhpc.effects.delta_sph import delta_pair
+from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho
 from scourhpc.effects.kernel import wendland_f
 from scourhpc.effects.pressure import pressure_pair
 from scourhpc.effects.viscosity import pack_a, pack_b, strain_rate, stress_pair, unpack
@@ -68,6 +68,7 @@ def make_passes(plan: Plan) -> Passes:
     DEL = plan.delta_sph
     GRAV = plan.gravity
     PER = plan.periodic_x
+    DHYD = plan.delta_hydrostatic
     Z0 = -1 if DIM3 else 0
     Z1 = 2 if DIM3 else 1
 
@@ -120,7 +121,7 @@ def make_passes(plan: Plan) -> Passes:
 
     @wp.func
     def rate_pair(j: int, xi: wp.vec3, ui: wp.vec3, rho_i: float, p_i: float, ph_i: int, c_i: float,
-                  dcoef: float, tau_i: wp.mat33, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                  rho0_i: float, dcoef: float, tau_i: wp.mat33, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec2), tau_a: wp.array(dtype=wp.vec3),
                   tau_b: wp.array(dtype=wp.vec3), sim: Sim, grid: Grid, acc: wp.vec3, drho: float):
         pj = pos[j]
@@ -139,7 +140,10 @@ def make_passes(plan: Plan) -> Passes:
             drho += continuity_pair(rho_i, vol_j, uij, gw)  # eq. 3.4
             if wp.static(DEL):
                 if ph_j == ph_i:  # per phase, section 3.3.2
-                    drho += delta_pair(dcoef, vol_j, rho_i, rho_j, f, r2, sim.eta2_delta)
+                    dh = float(0.0)
+                    if wp.static(DHYD):
+                        dh = hydrostatic_drho(rho0_i, c_i, sim.gravity, xij)
+                    drho += delta_pair(dcoef, vol_j, rho_i, rho_j, dh, f, r2, sim.eta2_delta)
             acc += pressure_pair(m_j, p_i, vj[3], rho_i, rho_j, gw)  # eq. 3.5, -p part
             if wp.static(LAM):
                 acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5, tau part
@@ -175,12 +179,12 @@ def make_passes(plan: Plan) -> Passes:
                     for dx in range(-1, 2):
                         rr = cell_range(starts, c[0] + dx, c[1] + dy, c[2] + dz, grid)
                         for j in range(rr[0], rr[1]):
-                            acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, dcoef, tau_i, pos, vel,
+                            acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i, pos, vel,
                                                   phase, jtab, tau_a, tau_b, sim, grid, acc, drho)
                 else:
                     rr = row_range(starts, c, dy, dz, grid)
                     for j in range(rr[0], rr[1]):
-                        acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, dcoef, tau_i, pos, vel, phase,
+                        acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i, pos, vel, phase,
                                               jtab, tau_a, tau_b, sim, grid, acc, drho)
         if wp.static(GRAV):
             acc += sim.gravity

@@ -170,6 +170,16 @@ def param_dims(ds: xr.Dataset) -> list[str]:
     return [d for d in ds.attrs.get("sweep_dims", "").split() if d in ds.dims]
 
 
+def label_coords(ds: xr.Dataset) -> list[str]:
+    """Coordinates that tell members apart: the grid dims, or the parameters along `member`."""
+    dims = param_dims(ds)
+    if dims and dims != ["member"]:
+        return dims
+    params = [p for p in str(ds.attrs.get("sweep_parameters", "")).split()
+              if p in ds.coords and ds[p].dims == ("member",)]
+    return params or (["member"] if "member" in ds.dims else [])
+
+
 def stack_members(da: xr.DataArray | xr.Dataset, ds: xr.Dataset | None = None):
     """Stack the parameter dimensions into one `member` dimension (no-op for a zip/member layout)."""
     ds = da if ds is None and isinstance(da, xr.Dataset) else ds
@@ -244,63 +254,55 @@ def reference_from_run(run_dir: str | Path, var: str, **select) -> xr.DataArray:
 def reference_from_member(ds: xr.Dataset, series: xr.DataArray, member: str) -> xr.DataArray:
     """A member of the sweep itself as the reference: by folder name or by 'dim=value,dim=value'."""
     dims = param_dims(ds)
-    if "=" in member and "member" not in series.dims:
-        sel = {}
+    names = str(ds.attrs.get("members", "")).split()
+    if member not in names and "=" in member and "member" not in series.dims:
+        sel: dict = {}
         for part in member.split(","):
             k, _, v = part.partition("=")
             k = k.strip()
             if k not in dims:
                 raise ValueError(f"reference member: {k!r} is not a sweep dimension ({', '.join(dims)})")
-            coord = ds[k]
-            sel[k] = type(coord.values.tolist()[0])(v) if coord.dtype.kind in "iuf" else v
-        ref = series.sel(sel, method="nearest") if all(ds[k].dtype.kind in "iuf" for k in sel) else series.sel(sel)
-    else:
-        names = str(ds.attrs.get("members", "")).split()
-        if member not in names:
+            sel[k] = float(v) if ds[k].dtype.kind in "iuf" else v.strip()
+        ref = series
+        for k, v in sel.items():   # numbers to the nearest grid value, so "dx=0.001" finds 0.0010000001
+            ref = ref.sel({k: v}, method="nearest") if isinstance(v, float) else ref.sel({k: v})
+    elif "member" in series.dims:
+        if member not in series["member"].values.tolist():
             raise ValueError(f"reference member {member!r} is not in this sweep")
-        stacked = stack_members(series, ds)
-        if "member" in series.dims:
-            ref = series.sel(member=member)
-        else:
-            idx = _member_index(ds, member)
-            ref = stacked.isel(member=idx) if idx is not None else None
-            if ref is None:
-                raise ValueError(f"reference member {member!r} is not on the parameter grid")
+        ref = series.sel(member=member)
+    else:
+        if "member_name" not in ds:
+            raise ValueError("this dataset has no member_name variable; give the member as dim=value,...")
+        hits = np.argwhere(ds["member_name"].values == member)
+        if not len(hits):
+            raise ValueError(f"reference member {member!r} is not in this sweep")
+        ref = series.isel(dict(zip(ds["member_name"].dims, hits[0].tolist(), strict=True)))
     if ref.isnull().all():
         raise ValueError(f"reference member {member!r} has no data (did it fail?)")
     drop = [c for c in ref.coords if c not in ref.dims]
     return ref.drop_vars(drop).rename("reference")
 
 
-def _member_index(ds: xr.Dataset, member: str) -> int | None:
-    """Position of a member (by name) in the stacked parameter grid, through its status entry."""
-    names = str(ds.attrs.get("members", "")).split()
-    dims = param_dims(ds)
-    if not dims or member not in names or "member_name" not in ds:
-        return None
-    flat = ds["member_name"].stack(member=dims).values.tolist()
-    return flat.index(member) if member in flat else None
-
-
 def error_table(ds: xr.Dataset, err: xr.DataArray) -> xr.Dataset:
     """Errors side by side with what each member cost (wall time, particles, steps, ranks, device)."""
     out = xr.Dataset({"rms_error": err})
     for k in ("wall_time", "particles", "steps", "ranks", "run_ranks", "device", "run_device", "status",
-              "status", "run_status", "member_name"):
+              "member_name"):
         if k in ds and set(ds[k].dims) <= set(err.dims):
             out[k] = ds[k]
     out.attrs = {"Conventions": "CF-1.8", "sweep_dims": ds.attrs.get("sweep_dims", ""),
+                 "sweep_parameters": ds.attrs.get("sweep_parameters", ""),
                  "members": ds.attrs.get("members", ""), "failed_members": ds.attrs.get("failed_members", "")}
     return out
 
 
 def table_rows(table: xr.Dataset) -> tuple[list[str], list[list]]:
     """Header and rows (one per member) of an error table, for CSV output."""
-    dims = param_dims(table)
     stacked = stack_members(table, table)
-    cols = [d for d in dims if d in stacked.coords] if dims else ["member"]
-    cols = cols or ["member"]
-    vars_ = [v for v in table.data_vars]
+    cols = [c for c in label_coords(table) if c in stacked.coords]
+    if "member" in table.dims and "member" not in cols:
+        cols = ["member", *cols]
+    vars_ = list(table.data_vars)
     header = cols + vars_
     rows = []
     for i in range(stacked.sizes["member"]):

@@ -465,6 +465,11 @@ def _scalars(ds: xr.Dataset, runs: list[MemberRun], pos: dict, shape: tuple, lea
         ds[name(k)] = (lead_dims, arrays[k], {"units": units, "long_name": long_name})
     ds[name("status")] = (lead_dims, status.astype(str), {"long_name": "run status (run.json, or missing)"})
     ds[name("device")] = (lead_dims, device.astype(str), {"long_name": "device(s) the ranks ran on"})
+    if "member" not in ds.dims:
+        names = np.full(shape, "", dtype=object)
+        for r in runs:
+            names[pos[r.name]] = r.name
+        ds["member_name"] = (lead_dims, names.astype(str), {"long_name": "member folder name"})
     if phases:
         ds["particles_per_phase"] = (lead_dims + ("phase",), per_phase,
                                      {"units": "1", "long_name": "number of particles per phase"})

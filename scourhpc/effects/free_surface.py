@@ -1,0 +1,86 @@
+"""Free-surface detection for particle shifting (section 3.3.3; Lind et al. 2012, Mokos 2014).
+
+Position divergence div r_i = sum_j V_j (x_j - x_i) . grad_i W_ij = -sum_j V_j F_ij r_ij^2 (grad_i W = F x_ij). A
+full support gives the space dimension (2 or 3, a little less on a coarse lattice: 1.93 at h = 1.2 dx); the
+truncated support of a particle at the surface gives 1.2-1.3 (2-D) and 1.9-2.1 (3-D) on a lattice, the row below
+1.6-1.9 and 2.6-2.9. A particle is free surface if div r < 1.5 (2-D, Lind et al. 2012) or 2.4 (3-D, our choice:
+0.8 of the bulk value, between the top-row and second-row values); on lattices with h/dx in [1.2, 2] both flag the top row only.
+The surface normal is n = -grad C / |grad C| (grad C from shifting.grad_c_pair), pointing out of the fluid.
+The near-surface band whose shift loses its normal part is the set of particles with a free-surface particle
+within the kernel support 2h (our reading of Lind's "close to the free surface"): in the neighbour loop the
+caller takes near_i = max_j is_free_surface_j (i included), see near_surface_np.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+FS_THRESHOLD_2D = 1.5
+FS_THRESHOLD_3D = 2.4
+_GRAD_C_MIN = wp.constant(1.0e-20)  # |grad C|^2 below this: no defined normal (bulk particle)
+
+
+def free_surface_threshold(dim: int) -> float:
+    """div r threshold below which a particle is free surface: 1.5 in 2-D, 2.4 in 3-D."""
+    if dim == 2:
+        return FS_THRESHOLD_2D
+    if dim == 3:
+        return FS_THRESHOLD_3D
+    raise ValueError(f"dim must be 2 or 3, got {dim}")
+
+
+@wp.func
+def div_r_pair(vol_j: float, f: float, r2: float) -> float:
+    """Neighbour j's part of div r_i = -V_j x_ij . grad_i W_ij = -V_j F r^2 (F < 0, so positive)."""
+    return -vol_j * f * r2
+
+
+@wp.func
+def is_free_surface(div_r: float, threshold: float) -> float:
+    """1.0 if div r < threshold (free surface), else 0.0."""
+    return wp.where(div_r < threshold, 1.0, 0.0)
+
+
+@wp.func
+def surface_normal(grad_c: wp.vec3) -> wp.vec3:
+    """Outward unit normal n = -grad C / |grad C|; zero where grad C vanishes (bulk, no surface direction)."""
+    g2 = wp.dot(grad_c, grad_c)
+    if g2 < _GRAD_C_MIN:
+        return wp.vec3(0.0, 0.0, 0.0)
+    return -grad_c / wp.sqrt(g2)
+
+
+def pair_terms_np(x, h, dim):
+    """All-pairs (x_ij, r_ij^2, F_ij) in float64 for the references (F = 0 outside 2h and for i = j)."""
+    from scourhpc.effects.kernel import alpha_d
+
+    x = np.asarray(x, np.float64)
+    xij = x[:, None, :] - x[None, :, :]
+    r2 = np.sum(xij**2, axis=2)
+    q = np.sqrt(r2) / h
+    f = np.where(q < 2.0, -5.0 * alpha_d(dim, h) * (1 - q / 2) ** 3 / h**2, 0.0)
+    return xij, r2, f
+
+
+def div_r_np(x, vol, h, dim):
+    """div r for every particle of x (rows, 3 components), all pairs, float64."""
+    _, r2, f = pair_terms_np(x, h, dim)
+    return -np.sum(np.asarray(vol, np.float64)[None, :] * f * r2, axis=1)
+
+
+def is_free_surface_np(div_r, threshold):
+    return np.where(np.asarray(div_r, np.float64) < threshold, 1.0, 0.0)
+
+
+def surface_normal_np(grad_c):
+    g = np.asarray(grad_c, np.float64)
+    n = np.linalg.norm(g, axis=-1, keepdims=True)
+    return np.where(n**2 < 1.0e-20, 0.0, -g / np.where(n > 0, n, 1.0))
+
+
+def near_surface_np(x, fs_flag, radius):
+    """1.0 for particles with a free-surface particle (fs_flag = 1) within radius (itself included)."""
+    x = np.asarray(x, np.float64)
+    d2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2)
+    return np.where(np.any((d2 < radius * radius) & (np.asarray(fs_flag)[None, :] > 0.5), axis=1), 1.0, 0.0)

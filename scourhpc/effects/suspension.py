@@ -1,0 +1,49 @@
+"""Suspended sediment: volume fraction and Vand suspension viscosity, eqs. 3.40-3.42.
+
+c_v,i = sum_{j yielded sediment in 2h} m_j / rho_j / sum_{j in 2h} m_j / rho_j (eq. 3.40): plain volume sums over
+the kernel support as printed (no W); the caller accumulates both sums in the interaction pass (i counts as its
+own neighbour). mu_susp = mu exp(2.5 c_v / (1 - 39/64 c_v)) (eqs. 3.41-3.42, Vand 1948), mu the viscosity of
+eq. 3.14. Vand is valid only for c_v <= 0.3; its pole is at c_v = 64/39 ~ 1.64, so c_v is clamped to the threshold
+(<= 0.3, checked on the host) before the exponent and the function never evaluates past it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+VAND_MAX = 0.3  # upper validity limit of eq. 3.42
+
+
+def check_vand_threshold(threshold: float = VAND_MAX) -> float:
+    """Host check of the suspension threshold passed to vand_viscosity: 0 < threshold <= 0.3 (eq. 3.42)."""
+    if not 0.0 < threshold <= VAND_MAX:
+        raise ValueError(f"Vand threshold {threshold}: eq. 3.42 is valid only up to c_v = {VAND_MAX}")
+    return float(threshold)
+
+
+@wp.func
+def concentration(vol_sat_sum: float, vol_sum: float) -> float:
+    """c_v of eq. 3.40 from the two volume sums; 0 for an empty support, clamped to [0, 1] against round-off."""
+    if vol_sum <= 0.0:
+        return 0.0
+    return wp.clamp(vol_sat_sum / vol_sum, 0.0, 1.0)
+
+
+@wp.func
+def vand_viscosity(mu: float, c_v: float, threshold: float) -> float:
+    """mu_susp of eq. 3.42 with c_v clamped to [0, threshold] (threshold <= 0.3 by check_vand_threshold)."""
+    c = wp.clamp(c_v, 0.0, threshold)
+    return mu * wp.exp(2.5 * c / (1.0 - (39.0 / 64.0) * c))
+
+
+def concentration_np(vol_sat_sum, vol_sum):
+    a = np.asarray(vol_sat_sum, np.float64)
+    b = np.asarray(vol_sum, np.float64)
+    safe = np.where(b > 0.0, b, 1.0)
+    return np.where(b > 0.0, np.clip(a / safe, 0.0, 1.0), 0.0)
+
+
+def vand_viscosity_np(mu, c_v, threshold=VAND_MAX):
+    c = np.clip(np.asarray(c_v, np.float64), 0.0, check_vand_threshold(threshold))
+    return np.asarray(mu, np.float64) * np.exp(2.5 * c / (1.0 - 39.0 / 64.0 * c))

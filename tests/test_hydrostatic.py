@@ -1,0 +1,36 @@
+"""hydrostatic2d: a column at rest stays at rest with hydrostatic pressure (FORMULAS.md section 4)."""
+
+import numpy as np
+
+from scourhpc.scene import load_scene
+from scourhpc.solver import Solver
+
+
+def test_hydrostatic_column_settles(tmp_path):
+    scene = load_scene("hydrostatic2d", ["scene.dx=0.02", "scene.end_time=0.5"])
+    s = Solver(scene, "cpu")
+    mass0 = s._mass_by_phase()
+    info = s.run(tmp_path / "run", progress=False)
+    assert info["status"] == "completed"
+    h = s.state.host()
+    water = h["phase"] == 0
+    y = h["position"][water, 1]
+    bottom = y < y.min() + 0.5 * scene.dx
+    H = 0.4
+    p_ref = 1000.0 * 9.81 * (H - 0.5 * scene.dx)  # the lowest layer sits dx/2 above the bed
+    p_bed = h["pressure"][water][bottom].mean()
+    assert abs(p_bed - p_ref) / p_ref < 0.02, (p_bed, p_ref)
+    # mid-depth probe (Shepard interpolation, full support) against rho g (H - y)
+    import xarray as xr
+
+    ds = xr.open_dataset(tmp_path / "run" / "gauges.nc")
+    p_mid = float(ds.pressure.sel(probe="mid_depth").isel(time=-1))
+    assert abs(p_mid - 1000 * 9.81 * 0.2) / (1000 * 9.81 * 0.2) < 0.02
+    level = float(ds.water_level.isel(time=-1, gauge=0))
+    assert abs(level - H) < 0.5 * scene.dx
+    assert s._mass_by_phase() == mass0  # particle masses are constant: exact
+    assert info["mass_final"] == info["mass_initial"]
+    # kinetic energy bounded: velocities stay far below the gravity-wave speed sqrt(gH) ~ 2 m/s
+    assert info["diagnostics"]["max_speed"] < 0.02
+    assert info["diagnostics"]["kinetic_energy"] < 1e-3
+    assert abs(y.max() - (H - 0.5 * scene.dx)) < 0.1 * scene.dx

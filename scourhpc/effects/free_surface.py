@@ -1,10 +1,10 @@
 """Free-surface detection for particle shifting (section 3.3.3; Lind et al. 2012, Mokos 2014).
 
-Position divergence div r_i = sum_j V_j (x_j - x_i) . grad_i W_ij = -sum_j V_j F_ij r_ij^2 (grad_i W = F x_ij). A
-full support gives the space dimension (2 or 3, a little less on a coarse lattice: 1.93 at h = 1.2 dx); the
-truncated support of a particle at the surface gives 1.2-1.3 (2-D) and 1.9-2.1 (3-D) on a lattice, the row below
-1.6-1.9 and 2.6-2.9. A particle is free surface if div r < 1.5 (2-D, Lind et al. 2012) or 2.4 (3-D, our choice:
-0.8 of the bulk value, between the top-row and second-row values); on lattices with h/dx in [1.2, 2] both flag the top row only.
+Position divergence div r_i = sum_j V_j (x_j - x_i) . grad_i W_ij = -sum_j V_j F_ij r_ij^2 (grad_i W = F x_ij).
+A full support gives the space dimension (2 or 3, a little less on a coarse lattice: 1.93 at h = 1.2 dx); on a
+lattice with h/dx in [1.2, 2] the top row gives 1.2-1.3 (2-D) and 1.9-2.1 (3-D), the row below 1.6-1.9 and
+2.6-2.9. A particle is free surface if div r < 1.5 (2-D, Lind et al. 2012) or 2.4 (3-D, our choice: 0.8 of the
+bulk value, between the top-row and second-row values), so both flag the top row only.
 The surface normal is n = -grad C / |grad C| (grad C from shifting.grad_c_pair), pointing out of the fluid.
 The near-surface band whose shift loses its normal part is the set of particles with a free-surface particle
 within the kernel support 2h (our reading of Lind's "close to the free surface"): in the neighbour loop the

@@ -1,0 +1,84 @@
+"""The command line as users call it, and the run directory against the contract checker."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from scourhpc.cli import main
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "scourhpc", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_cases_list_show_copy(tmp_path, capsys):
+    assert main(["cases"]) == 0
+    out = capsys.readouterr().out
+    for name in ("dambreak2d", "dambreak3d", "hydrostatic2d"):
+        assert name in out
+    assert main(["cases", "show", "dambreak3d"]) == 0
+    assert "SPHERIC" in capsys.readouterr().out
+    dest = tmp_path / "db.toml"
+    assert main(["cases", "copy", "dambreak2d", str(dest)]) == 0
+    assert dest.read_text().startswith("# Martin & Moyce")
+    assert main(["cases", "copy", "dambreak2d", str(dest)]) == 2  # never overwrites
+    assert main(["cases", "show", "nosuchcase"]) == 2
+
+
+def test_check_prints_plan(capsys):
+    assert main(["check", "dambreak3d", "--set", "scene.dx=0.04"]) == 0
+    out = capsys.readouterr().out
+    for word in ("particles", "water", "wall", "dx = 0.04", "c0 =", "time step", "limited by", "effects",
+                 "delta_sph", "viscosity", "memory"):
+        assert word in out, word
+    assert main(["check", "dambreak3d", "--set", "physics.viscosity=\"artificial\"", "--set", "scene.dx=0.04"]) == 0
+    out = capsys.readouterr().out
+    assert "artificial_viscosity" in out and "eqs. 3.11-3.13" not in out
+
+
+def test_run_writes_contract_run_directory(tmp_path, shared):
+    out = tmp_path / "run"
+    r = _cli("run", "dambreak2d", "--device", "cpu", "--out", str(out), "--end-time", "0.01", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    assert str(out) in r.stdout
+    chk = subprocess.run([sys.executable, str(shared / "tools/check_run.py"), str(out)], capture_output=True, text=True)
+    assert chk.returncode == 0, chk.stdout
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "completed"
+    assert info["ranks"] == 1 and info["steps"] > 0
+    for k in ("neighbours", "rates", "stress", "integrate", "dt"):
+        assert info["time_per_pass"][k] > 0
+    assert info["versions"]["warp"].startswith("1.19")
+    # resume from the last snapshot and continue
+    out2 = tmp_path / "resumed"
+    r = _cli("run", "dambreak2d", "--device", "cpu", "--out", str(out2), "--end-time", "0.015", "--no-progress",
+             "--resume", str(out))
+    assert r.returncode == 0, r.stderr
+    info2 = json.loads((out2 / "run.json").read_text())
+    assert abs(info2["simulated_time"] - 0.015) < 1e-9 and info2["steps"] < info["steps"]
+
+
+def test_same_short_run_is_reproducible(tmp_path):
+    """Two identical CPU runs: same particle count, same mass, bit-identical positions."""
+    from scourhpc.io import latest_snapshot, read_snapshot
+
+    res = []
+    for k in range(2):
+        out = tmp_path / f"r{k}"
+        assert _cli("run", "dambreak2d", "--device", "cpu", "--out", str(out), "--end-time", "0.005",
+                    "--no-progress").returncode == 0
+        f, _ = read_snapshot(latest_snapshot(out))
+        res.append(f)
+    a, b = res
+    assert len(a["id"]) == len(b["id"])
+    oa, ob = np.argsort(a["id"]), np.argsort(b["id"])
+    assert np.array_equal(a["position"][oa], b["position"][ob])
+
+
+def test_bad_device_and_end_time():
+    r = _cli("run", "dambreak2d", "--device", "tpu")
+    assert r.returncode == 2 and "--device tpu" in r.stderr
+    r = _cli("run", "dambreak2d", "--device", "cpu", "--end-time", "-1")
+    assert r.returncode == 2

@@ -1,0 +1,90 @@
+"""GPU benchmark: dambreak3d (SPHERIC Test 2) ms/step, particle-steps/s and time per pass.
+
+  python workflows/bench/bench_dambreak3d.py --dx 0.01 0.006 --steps 40 [--gauges-to 2.0] [--out DIR]
+
+Settings: "laminar" (default scene: Newtonian stress form + delta-SPH) and "artificial" (artificial viscosity +
+delta-SPH only, the DualSPHysics comparison setting). Prints a table; writes JSON (and, with --gauges-to, a
+gauges.nc of H1-H4) under --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import time
+from pathlib import Path
+
+import warp as wp
+
+from scourhpc.scene import load_scene
+from scourhpc.solver import Solver
+
+SETTINGS = {"laminar": [], "artificial": ['physics.viscosity="artificial"', "physics.artificial_alpha=0.01"]}
+
+
+def bench(dx: float, setting: str, steps: int, device: str) -> dict:
+    scene = load_scene("dambreak3d", [f"scene.dx={dx}"] + SETTINGS[setting])
+    t0 = time.perf_counter()
+    s = Solver(scene, device)
+    build = time.perf_counter() - t0
+    for _ in range(3):  # compile + warm up
+        s.step()
+    wp.synchronize_device(device)
+    s.timer.total.clear()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        s.step()
+    wp.synchronize_device(device)
+    wall = time.perf_counter() - t0
+    s.timer.resolve()
+    n = s.state.n
+    ms = 1e3 * wall / steps
+    return {"dx": dx, "setting": setting, "particles": n, "steps": steps, "ms_per_step": ms,
+            "particle_steps_per_s": n * steps / wall, "build_s": build, "dt": s.dt, "dt_limit": s.dt_limit,
+            "ms_per_pass": {k: 1e3 * v / steps for k, v in s.timer.total.items()}}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--dx", type=float, nargs="+", default=[0.01, 0.006])
+    ap.add_argument("--settings", nargs="+", default=list(SETTINGS))
+    ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--gauges-to", type=float, default=0.0, help="also run dx=0.01 to this time, keep gauges.nc")
+    ap.add_argument("--out", default=os.environ.get("OUT", "workflows/bench/results"))
+    a = ap.parse_args()
+    wp.config.quiet = True
+    wp.init()
+    dev = wp.get_device(a.device)
+    rows = []
+    for dx in a.dx:
+        for st in a.settings:
+            r = bench(dx, st, a.steps, a.device)
+            r.update(card=dev.name, warp=wp.__version__, date=time.strftime("%Y-%m-%d"), host=platform.node())
+            rows.append(r)
+            print(json.dumps(r), flush=True)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench_dambreak3d.json").write_text(json.dumps(rows, indent=2))
+    if a.gauges_to > 0:
+        scene = load_scene("dambreak3d", ["scene.dx=0.01", f"scene.end_time={a.gauges_to}",
+                                          "output.snapshot_interval=100.0"])
+        s = Solver(scene, a.device)
+        t0 = time.perf_counter()
+        info = s.run(out / "run_dx0.01", progress=False)
+        print(f"gauge run: {info['steps']} steps, {time.perf_counter() - t0:.1f} s wall, status {info['status']}")
+        shutil.copy(out / "run_dx0.01" / "gauges.nc", out / "dambreak3d_dx0.01_gauges.nc")
+        shutil.copy(out / "run_dx0.01" / "run.json", out / "dambreak3d_dx0.01_run.json")
+        shutil.rmtree(out / "run_dx0.01")
+    print(f"\n{'dx':>6} {'setting':>10} {'particles':>10} {'ms/step':>8} {'Mpart-steps/s':>14}  passes (ms/step)")
+    for r in rows:
+        passes = " ".join(f"{k}={v:.2f}" for k, v in r["ms_per_pass"].items())
+        print(f"{r['dx']:>6} {r['setting']:>10} {r['particles']:>10} {r['ms_per_step']:>8.2f} "
+              f"{r['particle_steps_per_s'] / 1e6:>14.1f}  {passes}")
+
+
+if __name__ == "__main__":
+    main()

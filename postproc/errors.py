@@ -58,7 +58,8 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument(f"--{k}", type=float, default=1.0)
     for k in ("x-offset", "y-offset"):
         p.add_argument(f"--{k}", type=float, default=0.0)
-    p.add_argument("--out", default="errors.nc", help="netCDF table (a .csv with the same stem is written too)")
+    p.add_argument("--out", default="errors.nc",
+                   help="netCDF table (a .csv with the same stem is written too)")
     return p
 
 

@@ -452,6 +452,7 @@ def test_batch_render_submit_and_tasks(tmp_path, monkeypatch, capsys, scheduler)
         [jobs]
         setup = ["echo setting up"]
         directives = ["--account=abc"]
+        gpus_per_task = 1
         [jobs.slurm]
         max_concurrent = 3
         [jobs.pbs]
@@ -482,10 +483,11 @@ def test_batch_render_submit_and_tasks(tmp_path, monkeypatch, capsys, scheduler)
                                                "dx=0.02_water_viscosity=0.002"]
     if scheduler == "slurm":
         for line in ("#SBATCH --job-name=arr", "#SBATCH --array=0-2%3", "#SBATCH --ntasks=2",
-                     "#SBATCH --time=01:30:00", "#SBATCH --account=abc", "echo setting up"):
+                     "#SBATCH --time=01:30:00", "#SBATCH --account=abc", "echo setting up",
+                     "#SBATCH --gpus-per-task=1"):
             assert line in text.splitlines(), line
     else:
-        for line in ("#PBS -N arr", "#PBS -J 0-2", "#PBS -l select=1:ncpus=2:mpiprocs=2",
+        for line in ("#PBS -N arr", "#PBS -J 0-2", "#PBS -l select=1:ncpus=2:mpiprocs=2:ngpus=2",
                      "#PBS -l walltime=01:30:00", "#PBS --account=abc", "#PBS -q gpu"):
             assert line in text.splitlines(), line
     # run each array task as the scheduler would: the launcher records the command it was given
@@ -544,3 +546,31 @@ def test_template_placeholders_are_checked():
         assert executors.template_path(sched).parent == REPO / "jobs"
     assert (REPO / "scourhpc" / "sweep" / "templates" / "slurm_array.sh.tmpl").read_text() == \
         (REPO / "jobs" / "slurm_array.sh.tmpl").read_text()
+
+
+# ------------------------------------------------------------------------------------ example sweeps
+
+def test_example_sweeps_parse():
+    hbp = load_sweep(REPO / "workflows" / "hbp_mn.toml")
+    assert hbp.dims == ["m", "n"] and hbp.base == "erodible_dambreak2d" and len(expand(hbp)) == 9
+    assert {p.key for p in hbp.parameters} == {"phases.sediment.hbp_m", "phases.sediment.hbp_n"}
+    res = load_sweep(REPO / "workflows" / "resolution.toml")
+    assert res.dims == ["dx"] and res.base == "dambreak2d" and len(expand(res)) == 3
+
+
+@pytest.mark.parametrize("name", ["resolution", "hbp_mn"])
+def test_example_sweeps_dry_run_valid_scenes(name, tmp_path, capsys):
+    from scourhpc import scene
+
+    spec = load_sweep(REPO / "workflows" / f"{name}.toml")
+    if spec.base not in scene.case_names():
+        pytest.skip(f"built-in case {spec.base} is not there yet")
+    out = tmp_path / name
+    for executor in ("local", "slurm"):
+        assert sweep_main([str(REPO / "workflows" / f"{name}.toml"), "--out", str(out), "--dry-run",
+                           "--executor", executor]) == 0
+    printed = capsys.readouterr().out
+    assert "INVALID" not in printed
+    for m in expand(spec):
+        scene.validate(scene.load_scene_dict(str(out / m.name / "scene.toml")))
+    assert subprocess.run(["bash", "-n", str(out / "slurm_array.sh")]).returncode == 0

@@ -54,7 +54,8 @@ def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
 
 
 def test_analysis_helpers():
-    da = xr.DataArray(np.array([[0.0, 1.0, np.nan, 3.0]]), dims=("s", "x"), coords={"x": [0.0, 1.0, 2.0, 3.0]})
+    da = xr.DataArray(np.array([[0.0, 1.0, np.nan, 3.0]]), dims=("s", "x"),
+                      coords={"x": [0.0, 1.0, 2.0, 3.0]})
     out = interp_along(da, "x", np.array([-1.0, 0.5, 1.5, 3.0]))
     assert np.isnan(out.values[0, 0]) and out.values[0, 1] == 0.5 and np.isnan(out.values[0, 2])
     assert out.values[0, 3] == 3.0
@@ -96,7 +97,8 @@ def test_errors_against_member_expression_run_and_csv(sweep_nc, tmp_path):
     assert r.returncode == 0, r.stderr
     t = xr.open_dataset(out)
     assert t["rms_error"].dims == ("nu", "dx") and t["rms_error"].attrs["units"] == "m"
-    assert np.allclose(t["rms_error"].sel(nu=1e-3), 0.0) and np.isclose(t["rms_error"].sel(nu=2e-3, dx=0.02), 2.0)
+    assert np.allclose(t["rms_error"].sel(nu=1e-3), 0.0)
+    assert np.isclose(t["rms_error"].sel(nu=2e-3, dx=0.02), 2.0)
     assert np.isnan(t["rms_error"].sel(nu=2e-3, dx=0.01))           # the failed member
     rows = _csv(out.with_suffix(".csv"))
     assert [r["nu"] for r in rows] == ["0.001", "0.001", "0.002", "0.002"] and "wall_time" in rows[0]

@@ -130,8 +130,15 @@ def load_member(d: Path) -> MemberRun:
     run.attempt = read_json(d / "attempt.json") or {}
     run.info = read_json(d / "member.json") or {}
     run.params = dict(run.info.get("params", {}))
-    if run.status == "missing" and run.attempt.get("status") in ("timeout", "interrupted"):
-        run.status = run.attempt["status"]
+    if run.status == "missing" and run.attempt:
+        # the run left no run.json (bad input is refused before it starts): say what the attempt saw
+        st, rc = run.attempt.get("status"), run.attempt.get("exit_code")
+        if st in ("timeout", "interrupted"):
+            run.status = st
+        elif st == "running":
+            run.status = "incomplete"
+        elif rc not in (None, 0):
+            run.status = "failed"
     if run.ok:
         try:
             run.gauges = _open(d / "gauges.nc")

@@ -122,8 +122,10 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
         elapsed = time.monotonic() - t0
         rc = proc.returncode
         status = status or run_status(p.dir)
-        if rc not in (0, None) and status == "completed":
-            status = "failed"   # a run that says completed but exits non-zero is not trusted
+        if status in ("completed", "missing", "running") and rc != 0 or status == "missing":
+            # exit non-zero despite run.json, no run.json at all (input refused before the run began), or
+            # a run.json left at 'running' by a crash: the member failed
+            status = "failed"
         attempt.update(finished=_now(), exit_code=rc, elapsed_s=round(elapsed, 3), status=status)
         atomic_write(p.dir / "attempt.json", json.dumps(attempt, indent=1) + "\n")
         msg = "" if status == "completed" else _last_line(p.dir / "stderr.log")
@@ -266,7 +268,8 @@ def render_batch(spec: SweepSpec, prepared: list[Prepared], out: Path, scheduler
             array_directive = f"#PBS -J 0-{n - 1}" if n > 1 else "# one member: a plain job, not an array"
         else:
             array_directive = f"#SBATCH --array={array}"
-        launcher = (jobs.launcher or info["launcher"]).format(ranks=ranks)
+        # replace, not str.format: a launcher may hold shell ${VARS}
+        launcher = (jobs.launcher or info["launcher"]).replace("{ranks}", str(ranks))
         values = {
             "job_name": f"{spec.name}{suffix}",
             "array_directive": array_directive,
@@ -280,6 +283,9 @@ def render_batch(spec: SweepSpec, prepared: list[Prepared], out: Path, scheduler
             "launcher": launcher,
             "pythonpath": shlex.quote(str(PACKAGE_ROOT)),
             "directives": "\n".join(f"{info['directive']} {d}" for d in jobs.directives),
+            "gpu_directive": (f"#SBATCH --gpus-per-task={jobs.gpus_per_task}" if jobs.gpus_per_task
+                              else "# no GPUs requested ([jobs] gpus_per_task)"),
+            "ngpus": f":ngpus={ranks * jobs.gpus_per_task}" if jobs.gpus_per_task else "",
             "setup": "\n".join(jobs.setup) if jobs.setup else "# (no setup lines: [jobs] setup = [...])",
             "sweep_dir": shlex.quote(str(out)),
         }

@@ -30,6 +30,7 @@ Schema (documented with examples in workflows/README.md):
     directives = ["--partition=gpu"]  # extra #SBATCH / #PBS lines (without the prefix)
     launcher = "srun"               # how a task starts its ranks
     max_concurrent = 4              # array throttle (slurm %N; ignored by pbs)
+    gpus_per_task = 1               # GPUs per MPI rank (slurm --gpus-per-task, pbs ngpus in select)
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ SWEEP_KEYS = {"name", "base", "combine", "ranks", "device", "walltime", "end_tim
               "parallel", "executor"}
 PARAM_KEYS = {"values", "range", "num", "spacing", "start", "stop", "step", "phase", "name", "units",
               "long_name"}
-JOBS_KEYS = {"python", "setup", "directives", "launcher", "max_concurrent", "slurm", "pbs"}
+JOBS_KEYS = {"python", "setup", "directives", "launcher", "max_concurrent", "gpus_per_task", "slurm", "pbs"}
 DEVICE_RE = re.compile(r"^(auto|cpu|cuda(:\d+)?)$")
 # dotted scene keys; an all-digit part indexes an array of tables ("fluid.0.max")
 KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*(\.([A-Za-z_][A-Za-z0-9_-]*|\d+))*$")
@@ -112,6 +113,7 @@ class JobsConfig:
     directives: list[str] = field(default_factory=list)
     launcher: str | None = None
     max_concurrent: int | None = None
+    gpus_per_task: int = 0
     # scheduler-specific overrides ([jobs.slurm] / [jobs.pbs]) with the same keys
     per_scheduler: dict[str, dict[str, Any]] = field(default_factory=dict)
 
@@ -123,6 +125,7 @@ class JobsConfig:
             directives=list(self.directives) + list(extra.get("directives", [])),
             launcher=extra.get("launcher", self.launcher),
             max_concurrent=extra.get("max_concurrent", self.max_concurrent),
+            gpus_per_task=extra.get("gpus_per_task", self.gpus_per_task),
         )
 
 
@@ -470,7 +473,8 @@ def _jobs(raw: Any) -> JobsConfig:
     _check_job_values("[jobs]", raw)
     return JobsConfig(python=raw.get("python"), setup=list(raw.get("setup", [])),
                       directives=list(raw.get("directives", [])), launcher=raw.get("launcher"),
-                      max_concurrent=raw.get("max_concurrent"), per_scheduler=per)
+                      max_concurrent=raw.get("max_concurrent"), gpus_per_task=raw.get("gpus_per_task", 0),
+                      per_scheduler=per)
 
 
 def _check_job_values(where: str, raw: dict) -> None:
@@ -484,6 +488,9 @@ def _check_job_values(where: str, raw: dict) -> None:
     mc = raw.get("max_concurrent")
     if mc is not None and (isinstance(mc, bool) or not isinstance(mc, int) or mc < 1):
         raise SweepError(f"{where} max_concurrent must be an integer >= 1")
+    g = raw.get("gpus_per_task", 0)
+    if isinstance(g, bool) or not isinstance(g, int) or g < 0:
+        raise SweepError(f"{where} gpus_per_task must be an integer >= 0")
 
 
 def load_sweep(path: str | Path) -> SweepSpec:

@@ -1,0 +1,116 @@
+"""End to end: a real 2 x 2 sweep (dx x ranks) of dambreak2d through `python -m scourhpc run` and mpiexec."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from scourhpc.sweep.analysis import failed_members
+from scourhpc.sweep.cli import sweep_main
+from scourhpc.sweep.executors import find_mpiexec
+
+pytestmark = [
+    pytest.mark.mpi,
+    pytest.mark.skipif(importlib.util.find_spec("scourhpc.solver") is None,
+                       reason="scourhpc.solver is not there yet: nothing to run members with"),
+]
+
+SWEEP = """\
+[sweep]
+name = "tiny"
+base = "dambreak2d"
+combine = "grid"
+device = "cpu"
+walltime = "00:05:00"
+end_time = 0.002
+parallel = 2
+
+[set]
+"output.gauge_interval" = 0.0005
+"output.snapshot_interval" = 1.0
+
+[parameters]
+dx = [0.008, 0.006]
+ranks = [1, 2]
+"""
+
+
+def _mtimes(out: Path) -> dict[str, int]:
+    return {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/attempt.json")}
+
+
+def test_tiny_local_sweep(tmp_path, capsys):
+    if find_mpiexec() is None:
+        pytest.skip("no mpiexec (pip install mpich)")
+    if importlib.util.find_spec("scourhpc.parallel.run") is None:
+        pytest.skip("multi-rank runs (scourhpc.parallel.run) are not there yet")
+    f = tmp_path / "tiny.toml"
+    f.write_text(SWEEP)
+    out = tmp_path / "sweep"
+    assert sweep_main([str(f), "--out", str(out)]) == 0, capsys.readouterr()
+    ds = xr.open_dataset(out / "sweep.nc")
+    assert ds.attrs["Conventions"] == "CF-1.8" and ds.attrs["failed_members"] == ""
+    assert ds["water_level"].dims == ("dx", "ranks", "time", "gauge")
+    assert ds["pressure"].dims == ("dx", "ranks", "time", "probe")
+    assert ds["front_position"].dims == ("dx", "ranks", "time")
+    assert ds["dx"].values.tolist() == [0.008, 0.006] and ds["dx"].attrs["units"] == "m"
+    assert ds["ranks"].values.tolist() == [1, 2]
+    assert ds["gauge"].values.tolist() == ["G1"] and ds["probe"].values.tolist() == ["P_back"]
+    assert ds["water_level"].attrs["units"] == "m" and ds["pressure"].attrs["units"] == "Pa"
+    assert ds["front_position"].attrs["units"] == "m" and ds["time"].attrs["units"] == "s"
+    assert ds.sizes["time"] >= 4 and float(ds["time"].max()) == pytest.approx(0.002, abs=3e-4)
+    for v in ("water_level", "pressure", "front_position"):
+        assert np.isfinite(ds[v].isel(time=slice(0, -1))).all(), v
+    # every member ran as asked: its own run.json says so
+    assert (ds["status"] == "completed").all()
+    assert (ds["run_ranks"] == ds["ranks"]).all()
+    assert (ds["device"] == "cpu").all()
+    assert (ds["wall_time"] > 0).all() and (ds["steps"] > 0).all()
+    # coarser dx, fewer particles; rank count does not change the scene
+    p = ds["particles"]
+    assert (p.sel(dx=0.008) < p.sel(dx=0.006)).all() and (p.sel(ranks=1) == p.sel(ranks=2)).all()
+    # the column starts at x = a = 0.05715 m and has barely moved after 2 ms
+    front0 = ds["front_position"].isel(time=0)
+    assert np.allclose(front0, 0.05715, atol=0.01)
+    # probe 1 cm above the bed at the back wall: of the order of rho g (2a - 0.01) ~ 1.02 kPa
+    assert (abs(ds["pressure"].isel(time=0, probe=0) - 1023.0) < 400.0).all()
+
+    # rerun: everything completed, nothing runs
+    before = _mtimes(out)
+    capsys.readouterr()
+    assert sweep_main([str(f), "--out", str(out)]) == 0
+    assert "0 to run" in capsys.readouterr().out and _mtimes(out) == before
+    # delete one member's outputs: only that member runs again
+    victim = out / "dx=0.006_ranks=2"
+    for name in ("run.json", "gauges.nc"):
+        (victim / name).unlink()
+    assert sweep_main([str(f), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "1 to run" in printed
+    after = _mtimes(out)
+    assert {k for k in after if after[k] != before[k]} == {"dx=0.006_ranks=2"}
+    ds = xr.open_dataset(out / "sweep.nc")
+    assert np.isfinite(ds["front_position"].sel(dx=0.006, ranks=2)).any()
+
+
+def test_failing_member_is_reported(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text(SWEEP.replace("dx = [0.008, 0.006]\nranks = [1, 2]",
+                               '"phases.water.viscosity" = { values = [1.0e-3, -1.0], name = "mu" }'))
+    out = tmp_path / "sweep"
+    assert sweep_main([str(f), "--out", str(out)]) == 1            # the sweep ran through, with a failure
+    printed = capsys.readouterr().out
+    assert "1 member(s) did not complete: mu=-1 (failed)" in printed
+    ds = xr.open_dataset(out / "sweep.nc")
+    assert failed_members(ds) == ["mu=-1"]
+    assert ds["status"].values.tolist() == ["completed", "failed"]
+    assert ds["exit_code"].values.tolist() == [0, 2]
+    assert np.isfinite(ds["front_position"].sel(mu=1e-3)).any()
+    assert np.isnan(ds["front_position"].sel(mu=-1.0)).all()
+    assert "viscosity" in (out / "mu=-1" / "stderr.log").read_text()
+    assert os.path.getsize(out / "mu=-1" / "scene.toml") > 0

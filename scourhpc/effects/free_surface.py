@@ -5,10 +5,14 @@ A full support gives the space dimension (2 or 3, a little less on a coarse latt
 lattice with h/dx in [1.2, 2] the top row gives 1.2-1.3 (2-D) and 1.9-2.1 (3-D), the row below 1.6-1.9 and
 2.6-2.9. A particle is free surface if div r < 1.5 (2-D, Lind et al. 2012) or 2.4 (3-D, our choice: 0.8 of the
 bulk value, between the top-row and second-row values), so both flag the top row only.
-The surface normal is n = -grad C / |grad C| (grad C from shifting.grad_c_pair), pointing out of the fluid.
-The near-surface band whose shift loses its normal part is the set of particles with a free-surface particle
-within the kernel support 2h (our reading of Lind's "close to the free surface"): in the neighbour loop the
-caller takes near_i = max_j is_free_surface_j (i included), see near_surface_np.
+The surface normal is n = -<grad C> / |<grad C>| with <grad C>_i = sum_j V_j W_ij grad C_j (grad C from
+shifting.grad_c_pair, i included), pointing out of the fluid. The kernel average is needed: a normal built from
+the particle's own grad C is parallel to its own shift -D' grad C, so eq. 3.18's s and b components would vanish
+identically and every band particle would stop; averaged, only the part of the shift along the mean surface
+normal is removed. The near-surface band whose shift loses its normal part is the set of particles with a
+free-surface particle within the kernel support 2h (our reading of Lind's "close to the free surface"). Both
+come from one second neighbour pass after grad C and div r: near_i = max_j is_free_surface_j and
+<grad C>_i += normal_pair(V_j, W_ij, grad C_j) (see near_surface_np, smoothed_grad_c_np).
 """
 
 from __future__ import annotations
@@ -43,8 +47,14 @@ def is_free_surface(div_r: float, threshold: float) -> float:
 
 
 @wp.func
+def normal_pair(vol_j: float, w_ij: float, grad_c_j: wp.vec3) -> wp.vec3:
+    """Neighbour j's part of the kernel-averaged concentration gradient <grad C>_i = sum_j V_j W_ij grad C_j."""
+    return (vol_j * w_ij) * grad_c_j
+
+
+@wp.func
 def surface_normal(grad_c: wp.vec3) -> wp.vec3:
-    """Outward unit normal n = -grad C / |grad C|; zero where grad C vanishes (bulk, no surface direction)."""
+    """Outward unit normal n = -g / |g| for g = <grad C>; zero where g vanishes (bulk, no surface direction)."""
     g2 = wp.dot(grad_c, grad_c)
     if g2 < _GRAD_C_MIN:
         return wp.vec3(0.0, 0.0, 0.0)
@@ -77,6 +87,15 @@ def surface_normal_np(grad_c):
     g = np.asarray(grad_c, np.float64)
     n = np.linalg.norm(g, axis=-1, keepdims=True)
     return np.where(n**2 < 1.0e-20, 0.0, -g / np.where(n > 0, n, 1.0))
+
+
+def smoothed_grad_c_np(x, vol, grad_c, h, dim):
+    """<grad C>_i = sum_j V_j W_ij grad C_j (i included), all pairs, float64."""
+    from scourhpc.effects.kernel import w_np
+
+    x = np.asarray(x, np.float64)
+    w = w_np(np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2), h, dim)
+    return np.einsum("j,ij,jk->ik", np.asarray(vol, np.float64), w, np.asarray(grad_c, np.float64))
 
 
 def near_surface_np(x, fs_flag, radius):

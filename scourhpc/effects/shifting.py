@@ -3,9 +3,10 @@
 delta r_i = -D'_i grad C_i with grad C_i = sum_j V_j grad_i W_ij (V_j = m_j / rho_j) and D'_i = A h |u_i| dt
 (eq. 3.19, A = 2 after Skillen et al.), moving particles from high to low concentration. In the near-surface band
 (free_surface.py) eq. 3.18 keeps only the tangent s and bitangent b components: delta r <- (I - n n^T) delta r,
-n the outward normal, so surface particles slide along the surface instead of leaving the fluid. A shift longer
-than MAX_SHIFT_FRAC dx = 0.2 dx is scaled back to that length (cap_shift): D' grows with |u|, and one step
-must not move a particle by a sizeable part of the spacing (our safeguard, not in the paper).
+n the outward normal from the kernel-averaged grad C (free_surface.py says why), so surface particles slide
+along the surface instead of leaving the fluid. A shift longer than MAX_SHIFT_FRAC dx = 0.2 dx is scaled back to
+that length (cap_shift): D' grows with |u|, and one step must not move a particle by a sizeable part of the
+spacing (our safeguard, not in the paper).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ def shift_vector(grad_c: wp.vec3, normal: wp.vec3, near_surface: float, d_coef: 
     """delta r = -D' grad C (eq. 3.18), with the normal part removed where near_surface > 0.5 (Mokos 2014)."""
     dr = -d_coef * grad_c
     if near_surface > 0.5:
+        dr = dr - wp.dot(dr, normal) * normal
+        # once more: one float32 projection leaves ~1e-7 |dr| of normal part, large next to a small tangent part
         dr = dr - wp.dot(dr, normal) * normal
     return dr
 

@@ -52,6 +52,7 @@ def plot(table: xr.Dataset, out: Path, colour: str | None = None, cost: str = "w
     if ok.sum() > 0:
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.margins(x=0.25, y=0.15)   # room for the point labels
     cost_units = table[cost].attrs.get("units", "s")
     ax.set_xlabel({"wall_time": "wall-clock time"}.get(cost, cost) + f" [{cost_units}]")
     var = table.attrs.get("variable", "value")

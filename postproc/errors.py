@@ -72,14 +72,14 @@ def compute(ds: xr.Dataset, args: argparse.Namespace) -> xr.Dataset:
     if args.ref_run:
         sel = {k: v for k, v in select.items() if v is not None}
         ref = reference_from_run(args.ref_run, args.var, profile_time=args.profile_time, **sel)
-        source = f"run {args.ref_run}"
+        source = f"run {Path(args.ref_run).name}"
     elif args.ref_member:
         ref = reference_from_member(ds, series, args.ref_member)
         source = f"member {args.ref_member}"
     elif args.ref_csv:
         ref = reference_from_csv(args.ref_csv, along, args.csv_x, args.csv_y, args.x_scale, args.y_scale,
                                  args.x_offset, args.y_offset, units)
-        source = f"csv {args.ref_csv}"
+        source = f"measured data {Path(args.ref_csv).name}"
     else:
         ref = reference_from_expression(args.ref_expr, "t" if along == "time" else "x",
                                         series[along].values, units)
@@ -87,6 +87,9 @@ def compute(ds: xr.Dataset, args: argparse.Namespace) -> xr.Dataset:
         source = f"expression {args.ref_expr}"
     err = rms_error(series, ref, along)
     table = error_table(ds, err)
+    path = args.ref_csv or args.ref_run
+    if path:
+        table.attrs["reference_path"] = str(Path(path).resolve())
     table.attrs.update({"variable": args.var, "reference": source, "compared_along": along,
                         "title": f"RMS error of {args.var} against {source}"})
     if args.ref_member:

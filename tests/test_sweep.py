@@ -383,6 +383,34 @@ def test_walltime_stops_a_member(tmp_path, fake_env):
     assert ds["status"].item() == "timeout" and ds.attrs["failed_members"] == "dx=0.02"
 
 
+def test_interrupted_sweep_keeps_completed_members(tmp_path, fake_env):
+    python, log = fake_env
+    f = sweep_file(tmp_path, """
+        [sweep]
+        name = "t"
+        base = "base.toml"
+        [parameters]
+        dx = [0.02, 0.01]
+        """)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(REPO), FAKE_SLOW="dx=0.01")
+    cmd = [sys.executable, "-m", "scourhpc.sweep", "sweep", str(f), "--out", str(out),
+           "--python", str(python)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while len(calls(log)) < 2 and time.monotonic() < deadline:   # first member done, second running
+        time.sleep(0.1)
+    assert run_status(out / "dx=0.02") == "completed"
+    proc.send_signal(__import__("signal").SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert read_json(out / "dx=0.01" / "attempt.json")["status"] == "interrupted"
+    assert run_status(out / "dx=0.01") == "missing"
+    log.unlink()
+    assert sweep_main([str(f), "--out", str(out), "--python", str(python)]) == 0
+    assert calls(log) == ["dx=0.01 ranks=1 device=auto"]            # only the interrupted member reran
+
+
 def test_dry_run_and_cli_errors(tmp_path, fake_env, capsys):
     python, log = fake_env
     f = sweep_file(tmp_path, """

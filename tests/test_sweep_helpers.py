@@ -94,6 +94,8 @@ if dx <= 0:
     print(f"scene.dx: must be positive, got {{dx}}", file=sys.stderr)
     sys.exit(2)
 time.sleep(d.get("fake", {{}}).get("sleep", 0.0))
+if os.environ.get("FAKE_SLOW") and os.environ["FAKE_SLOW"] == Path(out).name:
+    time.sleep(60.0)
 if rank == 0:
     write_run(Path(out), nu=d["phases"]["water"]["viscosity"], dx=dx, ranks=size,
               t_end=d["scene"]["end_time"], interval=d["output"]["gauge_interval"])

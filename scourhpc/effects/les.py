@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+from numpy.typing import ArrayLike
 
 CS = 0.12  # Smagorinsky constant (Dalrymple & Rogers 2006)
 
 
 def smagorinsky_cs_delta2(dx: float, cs: float = CS) -> float:
-    """(C_s Delta)^2 with Delta = dx (m^2), the constant passed to smagorinsky_nu."""
+    """(C_s Delta)^2 of eq. 3.14's eddy viscosity, Delta = dx (m^2): the constant passed to smagorinsky_nu."""
     if dx <= 0.0 or cs < 0.0:
         raise ValueError(f"need dx > 0 and C_s >= 0, got dx = {dx}, C_s = {cs}")
     return (cs * dx) ** 2
@@ -33,5 +34,6 @@ def smagorinsky_mu(rho: float, eps: wp.mat33, cs_delta2: float) -> float:
     return rho * smagorinsky_nu(eps, cs_delta2)
 
 
-def smagorinsky_nu_np(eps, cs_delta2):
+def smagorinsky_nu_np(eps: ArrayLike, cs_delta2: ArrayLike) -> np.ndarray:
+    """Float64 reference of smagorinsky_nu, eq. 3.14."""
     return cs_delta2 * np.sqrt(2.0 * np.sum(np.asarray(eps, np.float64) ** 2, axis=(-2, -1)))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+from numpy.typing import ArrayLike
 
 from scourhpc.effects.eos import tait_b
 
@@ -32,9 +33,11 @@ def effective_pressure(p_total: float, p_pw: float) -> float:
     return p_total - p_pw
 
 
-def pore_pressure_np(rho_sat, rho0_sat, b_water, gamma_w):
+def pore_pressure_np(rho_sat: ArrayLike, rho0_sat: ArrayLike, b_water: ArrayLike, gamma_w: ArrayLike) -> np.ndarray:
+    """Float64 reference of pore_pressure, eq. 3.33."""
     return b_water * ((np.asarray(rho_sat, np.float64) / rho0_sat) ** gamma_w - 1.0)
 
 
-def effective_pressure_np(p_total, p_pw):
+def effective_pressure_np(p_total: ArrayLike, p_pw: ArrayLike) -> np.ndarray:
+    """Float64 reference of effective_pressure, eq. 3.31."""
     return np.asarray(p_total, np.float64) - np.asarray(p_pw, np.float64)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+from numpy.typing import ArrayLike
 
 II_D_MIN = wp.constant(1.0e-12)  # s^-2, floor of II_D in the power-law term for n < 1 only
 _SERIES_X = wp.constant(0.25)  # below this, (1 - e^-x)/x by series: truncation x^7/8! < 2e-9
@@ -24,7 +25,7 @@ _SERIES_X = wp.constant(0.25)  # below this, (1 - e^-x)/x by series: truncation 
 
 @wp.func
 def one_minus_exp_over_x(x: float) -> float:
-    """(1 - e^-x) / x for x >= 0, accurate in float32 near 0 (limit 1)."""
+    """The bracket of eq. 3.35 over m s: (1 - e^-x) / x for x >= 0, accurate in float32 near 0 (limit 1)."""
     if x < _SERIES_X:
         return 1.0 + x * (-0.5 + x * (1.0 / 6.0 + x * (-1.0 / 24.0 + x * (1.0 / 120.0 + x * (
             -1.0 / 720.0 + x * (1.0 / 5040.0))))))
@@ -47,13 +48,15 @@ def hbp_viscosity(tau_y: float, mu: float, m: float, n: float, ii_d: float) -> f
     return 0.5 * hbp_f1(tau_y, mu, m, n, ii_d)
 
 
-def one_minus_exp_over_x_np(x):
+def one_minus_exp_over_x_np(x: ArrayLike) -> np.ndarray:
+    """Float64 (1 - e^-x) / x by expm1, eq. 3.35."""
     x = np.asarray(x, np.float64)
     safe = np.where(x > 0.0, x, 1.0)
     return np.where(x > 0.0, -np.expm1(-safe) / safe, 1.0)
 
 
-def hbp_f1_np(tau_y, mu, m, n, ii_d):
+def hbp_f1_np(tau_y: ArrayLike, mu: ArrayLike, m: ArrayLike, n: ArrayLike, ii_d: ArrayLike) -> np.ndarray:
+    """Float64 reference of hbp_f1, eq. 3.35 (same II_D floor for n < 1)."""
     ii = np.maximum(np.asarray(ii_d, np.float64), 0.0)
     s = np.sqrt(ii)
     m = np.asarray(m, np.float64)
@@ -63,5 +66,6 @@ def hbp_f1_np(tau_y, mu, m, n, ii_d):
         4.0 * ii_pl) ** (0.5 * (n - 1.0))
 
 
-def hbp_viscosity_np(tau_y, mu, m, n, ii_d):
+def hbp_viscosity_np(tau_y: ArrayLike, mu: ArrayLike, m: ArrayLike, n: ArrayLike, ii_d: ArrayLike) -> np.ndarray:
+    """Float64 reference of hbp_viscosity, f1 / 2 of eq. 3.35."""
     return 0.5 * hbp_f1_np(tau_y, mu, m, n, ii_d)

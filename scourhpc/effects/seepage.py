@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+from numpy.typing import ArrayLike
 
 
 def darcy_k(porosity: float, rho_w: float, g: float, permeability: float) -> float:
@@ -30,9 +31,9 @@ def darcy_k(porosity: float, rho_w: float, g: float, permeability: float) -> flo
 
 def permeability_from_d50(d50: float, porosity: float, rho_w: float = 1000.0, g: float = 9.81,
                           mu_w: float = 1.0e-3) -> float:
-    """Hydraulic conductivity k (m/s) by Kozeny-Carman for packed spheres of diameter d50 (m):
-    intrinsic permeability d50^2 n^3 / (180 (1 - n)^2) (m^2) times rho_w g / mu_w. Not from the paper (it
-    takes k as a soil property); valid for sands, order 1e-2 m/s for d50 = 1 mm, n = 0.4."""
+    """k of eq. 3.37 from the grain size: hydraulic conductivity (m/s) by Kozeny-Carman for packed spheres of
+    diameter d50 (m), intrinsic permeability d50^2 n^3 / (180 (1 - n)^2) (m^2) times rho_w g / mu_w. Not from the
+    paper (it takes k as a soil property); valid for sands, order 1e-2 m/s for d50 = 1 mm, n = 0.4."""
     if d50 <= 0.0:
         raise ValueError(f"d50 = {d50} m must be > 0")
     if not 0.0 < porosity < 1.0:
@@ -47,8 +48,9 @@ def seepage_pair(m_j: float, rho_i: float, rho_j: float, k_ij: float, u_ij: wp.v
     return (-(m_j / (rho_i * rho_j)) * k_ij * wp.dot(u_ij, x_ij) / (r2 + 0.01 * h2) * w_ij) * x_ij
 
 
-def seepage_np(m_j, rho_i, rho_j, k_ij, u_ij, x_ij, h, w_ij):
-    """Sum over rows j of seepage_pair (float64)."""
+def seepage_np(m_j: ArrayLike, rho_i: ArrayLike, rho_j: ArrayLike, k_ij: ArrayLike, u_ij: ArrayLike, x_ij: ArrayLike,
+               h: float, w_ij: ArrayLike) -> np.ndarray:
+    """Sum over rows j of seepage_pair, eq. 3.39 with the drag sign (float64)."""
     r2 = np.sum(x_ij**2, axis=1)
     c = -(m_j / (rho_i * rho_j)) * k_ij * np.sum(u_ij * x_ij, axis=1) / (r2 + 0.01 * h * h) * w_ij
     return np.sum(c[:, None] * x_ij, axis=0)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+from numpy.typing import ArrayLike
 
 from scourhpc.effects.free_surface import pair_terms_np
 
@@ -22,7 +23,7 @@ MAX_SHIFT_FRAC = 0.2  # cap on |delta r| in units of dx
 
 @wp.func
 def grad_c_pair(vol_j: float, f: float, x_ij: wp.vec3) -> wp.vec3:
-    """Neighbour j's part of grad C_i = sum_j V_j grad_i W_ij, grad_i W_ij = F x_ij (section 3.3.3)."""
+    """Eq. 3.18: neighbour j's part of grad C_i = sum_j V_j grad_i W_ij, grad_i W_ij = F x_ij (section 3.3.3)."""
     return (vol_j * f) * x_ij
 
 
@@ -45,24 +46,26 @@ def shift_vector(grad_c: wp.vec3, normal: wp.vec3, near_surface: float, d_coef: 
 
 @wp.func
 def cap_shift(dr: wp.vec3, max_len: float) -> wp.vec3:
-    """dr scaled down to length max_len (= MAX_SHIFT_FRAC dx) if longer, direction kept."""
+    """Safeguard on eq. 3.18: dr scaled down to length max_len (= MAX_SHIFT_FRAC dx) if longer, direction kept."""
     l2 = wp.dot(dr, dr)
     if l2 > max_len * max_len:
         return dr * (max_len / wp.sqrt(l2))
     return dr
 
 
-def grad_c_np(x, vol, h, dim):
-    """grad C for every particle of x (rows, 3 components), all pairs, float64."""
+def grad_c_np(x: ArrayLike, vol: ArrayLike, h: float, dim: int) -> np.ndarray:
+    """Eq. 3.18: grad C for every particle of x (rows, 3 components), all pairs, float64."""
     xij, _, f = pair_terms_np(x, h, dim)
     return np.einsum("j,ij,ijk->ik", np.asarray(vol, np.float64), f, xij)
 
 
-def shift_coef_np(a, h, u, dt):
+def shift_coef_np(a: float, h: float, u: ArrayLike, dt: float) -> np.ndarray:
+    """Float64 reference of shift_coef, eq. 3.19."""
     return a * h * np.linalg.norm(np.asarray(u, np.float64), axis=-1) * dt
 
 
-def shift_vector_np(grad_c, normal, near_surface, d_coef):
+def shift_vector_np(grad_c: ArrayLike, normal: ArrayLike, near_surface: ArrayLike, d_coef: ArrayLike) -> np.ndarray:
+    """Float64 reference of shift_vector (one exact projection), eq. 3.18."""
     g = np.asarray(grad_c, np.float64)
     n = np.asarray(normal, np.float64)
     dr = -np.asarray(d_coef, np.float64)[..., None] * g
@@ -70,7 +73,8 @@ def shift_vector_np(grad_c, normal, near_surface, d_coef):
     return np.where((np.asarray(near_surface) > 0.5)[..., None], dr - dn, dr)
 
 
-def cap_shift_np(dr, max_len):
+def cap_shift_np(dr: ArrayLike, max_len: float) -> np.ndarray:
+    """Float64 reference of cap_shift (eq. 3.18 safeguard)."""
     dr = np.asarray(dr, np.float64)
     ln = np.linalg.norm(dr, axis=-1, keepdims=True)
     return np.where(ln > max_len, dr * (max_len / np.where(ln > 0, ln, 1.0)), dr)

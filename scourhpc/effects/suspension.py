@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import warp as wp
+from numpy.typing import ArrayLike
 
 VAND_MAX = 0.3  # upper validity limit of eq. 3.42
 
@@ -37,13 +38,15 @@ def vand_viscosity(mu: float, c_v: float, threshold: float) -> float:
     return mu * wp.exp(2.5 * c / (1.0 - (39.0 / 64.0) * c))
 
 
-def concentration_np(vol_sat_sum, vol_sum):
+def concentration_np(vol_sat_sum: ArrayLike, vol_sum: ArrayLike) -> np.ndarray:
+    """Float64 reference of concentration, eq. 3.40."""
     a = np.asarray(vol_sat_sum, np.float64)
     b = np.asarray(vol_sum, np.float64)
     safe = np.where(b > 0.0, b, 1.0)
     return np.where(b > 0.0, np.clip(a / safe, 0.0, 1.0), 0.0)
 
 
-def vand_viscosity_np(mu, c_v, threshold=VAND_MAX):
+def vand_viscosity_np(mu: ArrayLike, c_v: ArrayLike, threshold: float = VAND_MAX) -> np.ndarray:
+    """Float64 reference of vand_viscosity, eq. 3.42 (checks the threshold)."""
     c = np.clip(np.asarray(c_v, np.float64), 0.0, check_vand_threshold(threshold))
     return np.asarray(mu, np.float64) * np.exp(2.5 * c / (1.0 - 39.0 / 64.0 * c))

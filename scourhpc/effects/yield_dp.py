@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import warp as wp
+from numpy.typing import ArrayLike
 
 
 def dp_alpha_kappa(phi_deg: float, c: float) -> tuple[float, float]:
@@ -41,11 +42,13 @@ def is_yielded(tau_y: float, mu: float, ii_d: float) -> float:
     return wp.where(tau_y < 2.0 * mu * wp.sqrt(wp.max(ii_d, 0.0)), 1.0, 0.0)
 
 
-def yield_strength_np(alpha, kappa, p_eff):
+def yield_strength_np(alpha: ArrayLike, kappa: ArrayLike, p_eff: ArrayLike) -> np.ndarray:
+    """Float64 reference of yield_strength, eq. 3.30 left side."""
     p = np.maximum(np.asarray(p_eff, np.float64), 0.0)
     return np.maximum(0.0, -np.asarray(alpha, np.float64) * p + kappa)
 
 
-def is_yielded_np(tau_y, mu, ii_d):
+def is_yielded_np(tau_y: ArrayLike, mu: ArrayLike, ii_d: ArrayLike) -> np.ndarray:
+    """Float64 reference of is_yielded, eq. 3.30."""
     ii = np.maximum(np.asarray(ii_d, np.float64), 0.0)
     return np.where(np.asarray(tau_y, np.float64) < 2.0 * np.asarray(mu, np.float64) * np.sqrt(ii), 1.0, 0.0)

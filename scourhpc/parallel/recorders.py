@@ -1,0 +1,58 @@
+"""Recorders over a slab decomposition: every rank samples, rank 0 writes.
+
+A sample point is summed by the rank owning its slab coordinate alone: its halos cover the 2h support, so that
+rank's sum holds every contribution, in the (cell, id) order of the 1-rank run; the other ranks contribute
+zeros, and the allreduce SUM adds exact zeros. Gauges and probes therefore equal the 1-rank values bit for bit,
+and nothing is counted twice. The surge front is an allreduce MAX (a halo copy may lack neighbours on this
+rank, which can only lower it; its owner sees them all).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from scourhpc.kernels.sampling import front_position
+from scourhpc.model import Model
+from scourhpc.parallel import decomp
+from scourhpc.recorders import Recorders, Sampler
+
+
+class OwnedSampler:
+    """A Sampler whose sums are complete on the owning rank and shared with every rank."""
+
+    def __init__(self, inner: Sampler, solver):
+        self.inner = inner
+        self.n = inner.n
+        self.solver = solver
+        m = inner.model
+        self.x = (inner.points.numpy()[: inner.n, solver.axis].astype(np.float64) + float(m.origin[solver.axis])
+                  if inner.n else np.zeros(0))
+
+    def sums(self, state, starts) -> np.ndarray:
+        if self.n == 0:
+            return np.zeros((0, 4))
+        s = self.inner.sums(state, starts)
+        mine = decomp.owners(self.x, self.solver.cuts) == self.solver.comm.rank
+        s = np.where(mine[:, None], s, 0.0)
+        return self.solver.comm.allreduce(s.ravel(), "sum").reshape(self.n, 4)
+
+
+class ParallelRecorders(Recorders):
+    def __init__(self, model: Model, run_dir, solver):
+        super().__init__(model, run_dir, write=solver.comm.rank == 0)
+        self.solver = solver
+        self.gauge_cols.sampler = OwnedSampler(self.gauge_cols.sampler, solver)
+        self.probes = OwnedSampler(self.probes, solver)
+        if self.profile_cols is not None:
+            self.profile_cols.sampler = OwnedSampler(self.profile_cols.sampler, solver)
+
+    def front(self, state, starts) -> float:
+        m = self.model
+        self.front_out.fill_(-1.0e30)
+        if state.n:
+            wp.launch(front_position, state.n, inputs=[state.pos, state.phase, starts, m.grid, m.sim, m.rows,
+                                                       int(m.scene.dim == 3), 1], outputs=[self.front_out],
+                      device=m.device)
+        x = float(self.solver.comm.allreduce(float(self.front_out.numpy()[0]), "max")[0])
+        return x + float(m.origin[0]) if x > -1.0e29 else float("nan")

@@ -1,0 +1,104 @@
+"""`scourhpc run` under mpiexec: one rank per slab, one GPU per rank, one run directory written by rank 0.
+
+Exit codes as in the serial CLI (0 ok, 2 bad input, 3 unstable, 1 failure), the same on every rank. A failure
+on any rank ends the whole job promptly: the failing rank tells the others through the error channel
+(comm.py), rank 0 marks run.json failed with the message and calls MPI_Abort; should rank 0 not answer
+within ACK_TIMEOUT_S, the failing rank aborts the job itself.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+from pathlib import Path
+
+from scourhpc import __version__
+from scourhpc.scene import Scene, SceneError
+
+EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE = 0, 1, 2, 3
+ACK_TIMEOUT_S = 10.0
+ABORT_WAIT_S = 20.0
+
+
+def _err(msg: str) -> None:
+    print(f"scourhpc: error: {msg}", file=sys.stderr, flush=True)
+
+
+def run_parallel(scene: Scene, args, out: Path) -> int:
+    try:
+        from mpi4py import MPI  # noqa: F401
+    except ImportError:
+        _err("launched under MPI but mpi4py is not installed; pip install mpi4py (and an MPI, e.g. mpich)")
+        return EXIT_FAIL
+    from scourhpc.parallel.comm import Comm, RemoteFailure
+
+    comm = Comm()
+    solver = None
+    code, msg = EXIT_OK, ""
+    # setup is communication-free (each rank builds its slab from the whole set), so every rank gets to the vote
+    try:
+        from scourhpc.cli import pick_device
+        from scourhpc.parallel.config import ParallelConfig
+        from scourhpc.parallel.solver import ParallelSolver
+
+        cfg = ParallelConfig.from_env()
+        device = pick_device(args.device, comm.local_rank)
+        particles, start_time = None, 0.0
+        if getattr(args, "resume", None):
+            from scourhpc.restart import particles_from_snapshot
+
+            particles, start_time, _ = particles_from_snapshot(args.resume, scene)
+        solver = ParallelSolver(scene, device, comm, particles=particles, config=cfg)
+        solver.time = start_time
+    except SceneError as e:
+        code, msg = EXIT_INPUT, str(e)
+    except Exception as e:
+        code, msg = EXIT_FAIL, f"{type(e).__name__}: {e}"
+    votes = comm.allgather_obj((code, msg))
+    if any(c for c, _ in votes):
+        if comm.rank == 0:
+            seen = set()
+            for r, (c, m) in enumerate(votes):
+                if c and m not in seen:
+                    seen.add(m)
+                    _err(m if len(votes) == 1 or all(v == votes[0] for v in votes) else f"rank {r}: {m}")
+        return max(c for c, _ in votes)
+
+    if comm.rank == 0:
+        print(f"scourhpc {__version__}: {scene.name} on {comm.size} ranks ({solver.device} on rank 0), "
+              f"{solver.n_global} particles -> {out}", file=sys.stderr, flush=True)
+    try:
+        info = solver.run(out, progress=not args.no_progress)
+    except RemoteFailure as e:
+        if comm.rank == 0:
+            _err(f"rank {e.rank}: {e.message} (run.json marked failed)")
+            comm.send_ack(e.rank)
+            time.sleep(0.05)  # let the acknowledgement leave before the abort takes the job down
+            comm.abort(EXIT_FAIL)
+        # rank 0 aborts the job once run.json is marked; if it cannot, the failing rank does
+        time.sleep(ABORT_WAIT_S)
+        comm.abort(EXIT_FAIL)
+        return EXIT_FAIL
+    except BaseException as e:  # noqa: BLE001 - any failure must take the whole job down
+        msg = f"{type(e).__name__}: {e}"
+        _err(f"rank {comm.rank}: {msg}" + (" (run.json marked failed)" if comm.rank == 0 else ""))
+        traceback.print_exc(file=sys.stderr)
+        comm.notify_failure(msg)
+        if comm.rank != 0:
+            comm.wait_ack(ACK_TIMEOUT_S)
+        comm.abort(EXIT_FAIL)
+        return EXIT_FAIL
+    if info["status"] == "unstable":
+        if comm.rank == 0:
+            d = info.get("diagnostic", {})
+            print(f"scourhpc: unstable at step {d.get('step')} t = {d.get('time')}: {d.get('message')}",
+                  file=sys.stderr)
+            for w in d.get("worst", [])[:5]:
+                print(f"  particle {w}", file=sys.stderr)
+            print(f"outputs in {out} (last good state in particles/)", file=sys.stderr)
+        return EXIT_UNSTABLE
+    if comm.rank == 0:
+        print(f"completed: {info['steps']} steps, t = {info['simulated_time']:.4g} s, wall {info['wall_time']:.1f} s "
+              f"on {comm.size} ranks; outputs in {out}/ (gauges.nc, particles/, run.json)")
+    return EXIT_OK

@@ -1,0 +1,650 @@
+"""The solver on one rank of a slab decomposition.
+
+Layout: between steps a rank holds only the particles it owns, at [0, n_own) of the State arrays ("compact").
+`neighbours()` appends read-only halo copies of the partners' particles within `halo_width` of this slab, then
+sorts owned + halo together by (cell, id); a `ghost` flag, permuted with the particles, tells them apart
+("expanded"). Halo contents are refreshed before each evaluation that reads them:
+
+  neighbours: halo build (pos, vel, phase, id)      stress -> halo tau (tau_a, tau_b) -> rates
+  dt = allreduce MIN via MAX of the owned force      predictor -> halo refresh (pos, vel) -> stress/tau/rates
+  corrector -> migration (owners by coordinate; halos dropped) -> every N steps: rebalance (new cuts + migration)
+
+Halos are integrated with the rest (cheaper than masking every kernel) but never read afterwards: they are
+overwritten by the refresh and dropped at migration. Halo particle order is fixed for the step, so refreshes
+send the same particles and the receiver scatters them into the slots the sort gave them.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from scourhpc.build import Particles, build_particles
+from scourhpc.io import Progress, RunInfo, versions, write_snapshot
+from scourhpc.kernels.integrate import corrector, predictor
+from scourhpc.kernels.neighbours import CellList, gather
+from scourhpc.kernels.reduce import REDUCE_THREADS
+from scourhpc.model import State
+from scourhpc.parallel import decomp
+from scourhpc.parallel.buffers import Buffers
+from scourhpc.parallel.comm import Comm, RemoteFailure
+from scourhpc.parallel.config import ParallelConfig
+from scourhpc.parallel.kernels import (
+    classify,
+    compact_index,
+    flag_total,
+    invert,
+    max_force_owned,
+    near_slab,
+    scatter,
+    sort_keys,
+    starts_from_keys,
+)
+from scourhpc.phases import build_table
+from scourhpc.plan import plan_flags
+from scourhpc.scene import AXES, Scene
+from scourhpc.solver import Solver, Unstable
+
+REFRESH_FIELDS = ("pos", "vel")  # what the predictor changes and the passes read
+TAU_FIELDS = ("tau_a", "tau_b")
+COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
+TAG_BASE = 100
+
+
+class ParallelState(State):
+    """State plus a `ghost` flag (0 owned, 1 halo) that travels with every permutation."""
+
+    FIELDS = (*State.FIELDS, "ghost")
+
+    def _alloc(self, cap: int) -> None:
+        self.ghost = wp.zeros(cap, dtype=wp.int32, device=self.device)  # before super(): spare[] copies dtypes
+        super()._alloc(cap)
+
+    def load(self, p: Particles) -> None:
+        super().load(p)
+        self.ghost.zero_()
+
+    def reserve(self, need: int) -> None:
+        """Grow the arrays keeping the first n particles (halos and incoming migrants append)."""
+        if need <= self.capacity:
+            return
+        keep = {f: getattr(self, f) for f in self.FIELDS}
+        self.capacity = int(need * 1.25) + 64
+        self._alloc(self.capacity)
+        for f, old in keep.items():
+            if self.n:
+                wp.copy(getattr(self, f), old, count=self.n)
+
+    def owned_host(self) -> dict[str, np.ndarray]:
+        h = self.host()
+        keep = self.ghost.numpy()[: self.n] == 0
+        return {k: v[keep] for k, v in h.items()}
+
+
+class SlabCellList(CellList):
+    """Cell sort on 64-bit keys (cell << id_bits | id): cell order with the particle id as tie-break."""
+
+    def __init__(self, capacity: int, grid_shape: tuple[int, int, int], device, id_bits: int):
+        self.id_bits = id_bits
+        super().__init__(capacity, grid_shape, device)
+        self.key_bits = id_bits + max(1, int(self.ncells).bit_length())
+        if self.key_bits > 63:
+            raise RuntimeError(f"sort keys need {self.key_bits} bits (> 63): too many cells or particle ids")
+
+    def reserve(self, n: int) -> None:
+        if n <= self.capacity:
+            return
+        self.capacity = max(n, int(self.capacity * 1.25))
+        self.keys = wp.zeros(2 * self.capacity, dtype=wp.int64, device=self.device)
+        self.order = wp.zeros(2 * self.capacity, dtype=wp.int32, device=self.device)
+
+    def sort(self, pos: wp.array, ids: wp.array, n: int, grid) -> wp.array:  # type: ignore[override]
+        self.reserve(n)
+        if n:
+            wp.launch(sort_keys, n, inputs=[pos, ids, grid, self.id_bits], outputs=[self.keys, self.order],
+                      device=self.device)
+            wp.utils.radix_sort_pairs(self.keys, self.order, n, 0, self.key_bits)
+        wp.launch(starts_from_keys, self.ncells + 1, inputs=[self.keys, n, self.id_bits], outputs=[self.starts],
+                  device=self.device)
+        return self.order
+
+
+def _subset(p: Particles, mask: np.ndarray) -> Particles:
+    return Particles(position=p.position[mask], velocity=p.velocity[mask], density=p.density[mask],
+                     phase=p.phase[mask], id=p.id[mask])
+
+
+class ParallelSolver(Solver):
+    def __init__(self, scene: Scene, device: str, comm: Comm, particles: Particles | None = None,
+                 config: ParallelConfig | None = None):
+        """Communication-free: every rank builds (or reads) the whole particle set and keeps its slab, so a
+        setup error on one rank cannot leave the others blocked."""
+        self.comm = comm
+        self.cfg = config or ParallelConfig.from_env()
+        if particles is None:
+            particles = build_particles(scene, build_table(scene))
+        self.axis = self.cfg.slab_axis(scene)
+        R = comm.size
+        x = particles.position[:, self.axis]
+        if self.cfg.init == "uniform" or particles.n == 0:
+            cuts = np.linspace(scene.domain_min[self.axis], scene.domain_max[self.axis], R + 1)[1:-1]
+        else:
+            cuts = decomp.quantile_cuts(x, R)
+        self._set_cuts(cuts)
+        mine = decomp.owners(x, self.cuts) == comm.rank
+        super().__init__(scene, device, particles=_subset(particles, mine))
+        self._set_cuts(self.cuts)  # again, now that the device is known
+        self.period = float(self.model.grid.period_x) if self.axis == 0 else 0.0
+        self.extent = (float(scene.domain_min[self.axis]), float(scene.domain_max[self.axis]))
+        self.width = self.cfg.halo_width(scene)
+        self.state = ParallelState(self.model, self.particles, capacity=int(1.3 * self.particles.n) + 64)
+        id_bits = max(1, int(particles.id.max()).bit_length()) if particles.n else 1
+        self.cells = SlabCellList(self.state.capacity, self.model.grid_shape, device, id_bits)
+        self.buf = Buffers(device)
+        self.global_counts = {name: int(np.sum(particles.phase == k)) for k, name in enumerate(self.model.table.names)}
+        self.n_global = int(particles.n)
+        self._expanded = False
+        self.send_counts = np.zeros(R, np.int64)
+        self.recv_counts = np.zeros(R, np.int64)
+        self.halo_sum = 0.0  # halo particles summed over builds, for the mean in run.json
+        self.halo_builds = 0
+        self.balance_log: list[dict] = []
+        self.skin_warnings = 0
+        self._compute_mark = 0.0
+        self.initial_imbalance = decomp.imbalance(np.bincount(decomp.owners(x, self.cuts), minlength=R))
+        self.overlap = {"migrate_compact_s": 0.0, "migrate_wait_s": 0.0}
+
+    # ------------------------------------------------------------------------------------------- helpers
+    @property
+    def root(self) -> bool:
+        return self.comm.rank == 0
+
+    def _set_cuts(self, cuts: np.ndarray) -> None:
+        self.cuts = np.asarray(cuts, dtype=np.float64)
+        device = getattr(self, "device", None)
+        if device is not None:
+            self._cuts_dev = wp.array(self.cuts if self.cuts.size else np.zeros(1), dtype=wp.float64, device=device)
+
+    @contextmanager
+    def _wall(self, name: str):
+        """Wall-clock section for work that mixes host, device and MPI; on CUDA the device is drained first so
+        earlier kernels are not billed here."""
+        if self.buf.cuda:
+            wp.synchronize_device(self.device)
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            if self.buf.cuda:
+                wp.synchronize_device(self.device)
+            self.timer.total[name] += time.perf_counter() - t0
+
+    def _fault(self) -> None:
+        c = self.cfg
+        if c.fault_rank is not None and c.fault_rank == self.comm.rank and c.fault_step == self.step_count:
+            raise RuntimeError(f"fault injected on rank {c.fault_rank} at step {c.fault_step} "
+                               "(SCOURHPC_FAULT_RANK/SCOURHPC_FAULT_STEP)")
+
+    # ------------------------------------------------------------------------------------------- halos
+    def _select_halo(self) -> np.ndarray:
+        """Send lists (indices into the compact arrays, grouped by destination rank); returns counts per rank."""
+        st, R, me = self.state, self.comm.size, self.comm.rank
+        n = st.n
+        counts = np.zeros(R, np.int64)
+        partners = decomp.halo_partners(self.cuts, me, self.width, self.period, self.extent)
+        self._send_idx = self.buf.scratch("send_idx", wp.int32, 1)
+        if n == 0 or not partners:
+            return counts
+        tot = self.buf.scratch("halo_tot", wp.int32, len(partners))
+        flags = []
+        for k, d in enumerate(partners):
+            lo, hi = decomp.slab_bounds(self.cuts, d)
+            f = self.buf.scratch(f"hflag{k}", wp.int32, n)
+            s = self.buf.scratch(f"hscan{k}", wp.int32, n)
+            wp.launch(near_slab, n, inputs=[st.posd, self.axis, lo, hi, self.width, self.period], outputs=[f],
+                      device=self.device)
+            wp.utils.array_scan(f[:n], s[:n], inclusive=False)
+            wp.launch(flag_total, 1, inputs=[f, s, n, k], outputs=[tot], device=self.device)
+            flags.append((f, s))
+        cnt = tot.numpy()[: len(partners)].astype(np.int64)
+        off = np.r_[0, np.cumsum(cnt)]
+        self._send_idx = self.buf.scratch("send_idx", wp.int32, int(off[-1]))
+        for k, (f, s) in enumerate(flags):
+            if cnt[k]:
+                wp.launch(compact_index, n, inputs=[f, s, int(off[k])], outputs=[self._send_idx], device=self.device)
+        counts[partners] = cnt
+        return counts
+
+    def _transfer(self, fields: tuple[str, ...], index: wp.array, deliver) -> None:
+        """Send `fields` of the particles `index` (grouped by destination per send_counts) and hand what
+        arrives (grouped by source per recv_counts) to `deliver(field, device_array, n)`."""
+        st, R = self.state, self.comm.size
+        sc, rc = self.send_counts, self.recv_counts
+        ns, nr = int(sc.sum()), int(rc.sum())
+        if ns == 0 and nr == 0:
+            return
+        so, ro = np.r_[0, np.cumsum(sc)], np.r_[0, np.cumsum(rc)]
+        with self._wall("halo_pack"):
+            for f in fields:
+                arr = getattr(st, f)
+                b = self.buf.get("s:" + f, arr.dtype, ns)
+                if ns:
+                    wp.launch(gather, ns, inputs=[arr, index], outputs=[b.dev], device=self.device)
+                    b.to_host(ns)
+            self.buf.sync()
+        with self._wall("halo_transfer"):
+            sends, recvs = [], []
+            for t, f in enumerate(fields):
+                dtype = getattr(st, f).dtype
+                sv = self.buf.get("s:" + f, dtype, ns).view(ns)
+                rv = self.buf.get("r:" + f, dtype, nr).view(nr)
+                sends += [(d, TAG_BASE + t, sv[so[d]:so[d + 1]]) for d in range(R) if sc[d]]
+                recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if rc[s]]
+            self.comm.exchange(sends, recvs)
+        with self._wall("halo_unpack"):
+            for f in fields:
+                b = self.buf.get("r:" + f, getattr(st, f).dtype, nr)
+                b.to_device(nr)
+                if nr:
+                    deliver(f, b.dev, nr)
+
+    def _append(self, f: str, src: wp.array, n: int) -> None:
+        wp.copy(getattr(self.state, f), src, dest_offset=self.state.n, count=n)
+
+    def _scatter(self, f: str, src: wp.array, n: int) -> None:
+        wp.launch(scatter, n, inputs=[src, self._halo_slot], outputs=[getattr(self.state, f)], device=self.device)
+
+    def neighbours(self) -> None:
+        """Halo build + (cell, id) sort; a no-op while the halos are current (recorders and the next step
+        share one build, where the serial solver sorts twice)."""
+        if self._expanded:
+            return
+        st = self.state
+        n_own = st.n
+        with self._wall("halo_pack"):
+            self.send_counts = self._select_halo()
+        with self._wall("halo_transfer"):
+            self.recv_counts = self.comm.alltoall(self.send_counts)
+        nr = int(self.recv_counts.sum())
+        st.reserve(n_own + nr)
+        self._transfer(tuple(f for f in st.FIELDS if f not in ("posd", "ghost")), self._send_idx, self._append)
+        if nr:
+            st.ghost[n_own : n_own + nr].fill_(1)
+        st.n = n_own + nr
+        self.halo_sum += nr
+        self.halo_builds += 1
+        with self.timer("neighbours"):
+            order = self.cells.sort(st.pos, st.id, st.n, self.model.grid)
+            st.permute(order)
+            # where the sort put the particles we send, and the halo copies we receive
+            ns = int(self.send_counts.sum())
+            slot = self.buf.scratch("slot", wp.int32, st.n)
+            if st.n:
+                wp.launch(invert, st.n, inputs=[order], outputs=[slot], device=self.device)
+            self._send_sorted = self.buf.scratch("send_sorted", wp.int32, ns)
+            if ns:
+                wp.launch(gather, ns, inputs=[slot, self._send_idx], outputs=[self._send_sorted], device=self.device)
+            self._halo_slot = self.buf.scratch("halo_slot", wp.int32, nr)
+            if nr:
+                wp.copy(self._halo_slot, slot, src_offset=n_own, count=nr)
+        self._expanded = True
+
+    # ------------------------------------------------------------------------------------- evaluations
+    def rates(self) -> None:
+        m, st, c = self.model, self.state, self.cells
+        if m.passes.stress is not None:
+            with self.timer("stress"):
+                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
+                                                        m.jtab], outputs=[st.tau_a, st.tau_b], device=self.device)
+            # the rates pass reads tau of neighbours: halo tau must be the owners' (complete) values
+            self._transfer(TAU_FIELDS, self._send_sorted, self._scatter)
+        with self.timer("rates"):
+            wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
+                                                   m.jtab, st.tau_a, st.tau_b], outputs=[st.acc, st.drho],
+                      device=self.device)
+
+    def compute_dt(self, t_cap: float = math.inf) -> float:
+        m, st = self.model, self.state
+        with self.timer("dt"):
+            self._fmax.zero_()
+            nt = min(st.n, REDUCE_THREADS)
+            if nt:
+                wp.launch(max_force_owned, nt, inputs=[st.acc, st.phase, m.rows, st.ghost, st.n, nt],
+                          outputs=[self._fmax], device=self.device)
+            f2 = float(self._fmax.numpy()[0])
+        self.timer.resolve()
+        with self._wall("allreduce"):
+            f2 = float(self.comm.allreduce(f2, "max")[0])  # the global dt is the MIN of the local limits
+        lim = m.dt_limits(math.sqrt(f2))
+        self.dt_limit = min(lim, key=lim.get)
+        dt = lim[self.dt_limit]
+        if t_cap < dt:
+            dt, self.dt_limit = t_cap, "output time"
+        return dt
+
+    def step(self, t_cap: float = math.inf) -> float:
+        self._fault()
+        m, st = self.model, self.state
+        self.neighbours()
+        self.rates()
+        dt = self.compute_dt(t_cap)
+        args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, dt, wp.vec3d(*m.origin),
+                m.grid.period_x, st.posd0, st.velrho0]
+        with self.timer("integrate"):
+            wp.launch(predictor, st.n, inputs=args, device=self.device)
+        self._transfer(REFRESH_FIELDS, self._send_sorted, self._scatter)  # halos at the half step
+        self.rates()
+        with self.timer("integrate"):
+            wp.launch(corrector, st.n, inputs=args, device=self.device)
+        self.time += dt
+        self.step_count += 1
+        self.dt = dt
+        self.migrate()
+        every = self.cfg.balance_every
+        if every and self.comm.size > 1 and self.step_count % every == 0:
+            self.balance()
+        return dt
+
+    # ---------------------------------------------------------------------------------------- migration
+    def migrate(self) -> None:
+        """Drop halos and send every owned particle whose coordinate left the slab to the owner of its new
+        coordinate (any rank, so a particle may jump several slabs); the arrays end compact."""
+        st, R, me = self.state, self.comm.size, self.comm.rank
+        fields = tuple(f for f in st.FIELDS if f != "ghost")
+        n = st.n
+        with self._wall("migrate"):
+            stay = self.buf.scratch("stay", wp.int32, n)
+            leave = self.buf.scratch("leave", wp.int32, n)
+            dest = self.buf.scratch("dest", wp.int32, n)
+            n_stay = n_leave = 0
+            if n:
+                sscan = self.buf.scratch("stay_scan", wp.int32, n)
+                lscan = self.buf.scratch("leave_scan", wp.int32, n)
+                wp.launch(classify, n, inputs=[st.posd, st.ghost, self._cuts_dev, len(self.cuts), self.axis, me],
+                          outputs=[stay, leave, dest], device=self.device)
+                wp.utils.array_scan(stay[:n], sscan[:n], inclusive=False)
+                wp.utils.array_scan(leave[:n], lscan[:n], inclusive=False)
+                tot = self.buf.scratch("mig_tot", wp.int32, 2)
+                wp.launch(flag_total, 1, inputs=[stay, sscan, n, 0], outputs=[tot], device=self.device)
+                wp.launch(flag_total, 1, inputs=[leave, lscan, n, 1], outputs=[tot], device=self.device)
+                n_stay, n_leave = (int(v) for v in tot.numpy()[:2])
+            # leavers to the host, grouped by destination
+            counts = np.zeros(R, np.int64)
+            packed: dict[str, np.ndarray] = {}
+            if n_leave:
+                lidx = self.buf.scratch("leave_idx", wp.int32, n_leave)
+                wp.launch(compact_index, n, inputs=[leave, lscan, 0], outputs=[lidx], device=self.device)
+                bd = self.buf.get("m:dest", wp.int32, n_leave)
+                wp.launch(gather, n_leave, inputs=[dest, lidx], outputs=[bd.dev], device=self.device)
+                bd.to_host(n_leave)
+                for f in fields:
+                    arr = getattr(st, f)
+                    b = self.buf.get("m:" + f, arr.dtype, n_leave)
+                    wp.launch(gather, n_leave, inputs=[arr, lidx], outputs=[b.dev], device=self.device)
+                    b.to_host(n_leave)
+                self.buf.sync()
+                d_h = bd.view(n_leave)
+                order = np.argsort(d_h, kind="stable")
+                counts = np.bincount(d_h, minlength=R).astype(np.int64)
+                for f in fields:
+                    packed[f] = np.ascontiguousarray(self.buf.get("m:" + f, getattr(st, f).dtype, n_leave)
+                                                     .view(n_leave)[order])
+            incoming = self.comm.alltoall(counts)
+            n_in = int(incoming.sum())
+            so, ro = np.r_[0, np.cumsum(counts)], np.r_[0, np.cumsum(incoming)]
+            sends, recvs = [], []
+            for t, f in enumerate(fields):
+                rv = self.buf.get("i:" + f, getattr(st, f).dtype, n_in).view(n_in)
+                if n_leave:
+                    sends += [(d, TAG_BASE + t, packed[f][so[d]:so[d + 1]]) for d in range(R) if counts[d]]
+                recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if incoming[s]]
+            reqs = self.comm.post(sends, recvs)
+            # while the migrants travel: compact the stayers on the device
+            t0 = time.perf_counter()
+            if n_stay < n:
+                sidx = self.buf.scratch("stay_idx", wp.int32, n_stay)
+                if n_stay:
+                    wp.launch(compact_index, n, inputs=[stay, sscan, 0], outputs=[sidx], device=self.device)
+                for f in st.FIELDS:
+                    src, dst = getattr(st, f), st.spare[f]
+                    if n_stay:
+                        wp.launch(gather, n_stay, inputs=[src, sidx], outputs=[dst], device=self.device)
+                    setattr(st, f, dst)
+                    st.spare[f] = src
+            if self.buf.cuda:
+                wp.synchronize_device(self.device)
+            t1 = time.perf_counter()
+            self.comm.wait(reqs)
+            self.overlap["migrate_compact_s"] += t1 - t0
+            self.overlap["migrate_wait_s"] += time.perf_counter() - t1
+            st.n = n_stay
+            st.reserve(n_stay + n_in)
+            for f in fields:
+                b = self.buf.get("i:" + f, getattr(st, f).dtype, n_in)
+                b.to_device(n_in)
+                if n_in:
+                    wp.copy(getattr(st, f), b.dev, dest_offset=n_stay, count=n_in)
+            if n_in:
+                st.ghost[n_stay : n_stay + n_in].zero_()
+            st.n = n_stay + n_in
+        self._expanded = False
+
+    # ------------------------------------------------------------------------------------ load balancing
+    def _compute_time(self) -> float:
+        self.timer.resolve()
+        return sum(self.timer.total.get(k, 0.0) for k in COMPUTE_PASSES)
+
+    def balance(self) -> dict:
+        """Move the cuts so the measured load evens out. Load = particle count, or (balance_by = time) the
+        compute time since the last rebalance, spread over the rank's particles as a per-particle cost. A
+        global histogram along the slab axis (bins of dx/2, so lattice columns are not split) gives the cuts;
+        the migration then moves the particles, across as many slabs as needed."""
+        st, R = self.state, self.comm.size
+        with self._wall("balance"):
+            if self._expanded:
+                self.migrate()
+            n = st.n
+            t = self._compute_time()
+            window = t - self._compute_mark
+            self._compute_mark = t
+            by_time = self.cfg.balance_by == "time"
+            load = window if by_time else float(n)
+            loads = self.comm.allgather(load).ravel()
+            counts0 = self.comm.allgather(float(n)).ravel()
+            x = st.posd.numpy()[:n, self.axis] if n else np.zeros(0)
+            lo = float(self.comm.allreduce(x.min() if n else math.inf, "min")[0])
+            hi = float(self.comm.allreduce(x.max() if n else -math.inf, "max")[0])
+            if not hi > lo:
+                hi = lo + self.scene.dx
+            bins = int(np.clip(math.ceil((hi - lo) / (0.5 * self.scene.dx)) + 1, 64, 1 << 18))
+            edges = np.linspace(lo, hi + 1e-9 * max(1.0, abs(hi)), bins + 1)
+            w = (window / n if n else 0.0) if by_time else 1.0
+            hist = np.histogram(x, bins=edges)[0].astype(np.float64) * w
+            hist = self.comm.allreduce(hist, "sum")
+            cuts = decomp.histogram_cuts(edges, hist, R)
+            share = np.diff(np.r_[0.0, np.interp(cuts, edges, np.r_[0.0, np.cumsum(hist)]), hist.sum()])
+            self._set_cuts(cuts)
+            self.migrate()
+            counts1 = self.comm.allgather(float(st.n)).ravel()
+        ev = {"step": self.step_count, "time": self.time, "by": self.cfg.balance_by,
+              "imbalance_before": decomp.imbalance(loads), "imbalance_after": decomp.imbalance(share),
+              "count_imbalance_before": decomp.imbalance(counts0), "count_imbalance_after": decomp.imbalance(counts1),
+              "particles_before": counts0.astype(int).tolist(), "particles_after": counts1.astype(int).tolist(),
+              "cuts": self.cuts.tolist()}
+        self.balance_log.append(ev)
+        return ev
+
+    # ------------------------------------------------------------------------------------- global views
+    def diagnostics(self) -> dict[str, float]:
+        if self._expanded:
+            self.migrate()  # drop halos: they would be counted twice
+        if self.state.n:
+            d = super().diagnostics()
+        else:
+            d = {"kinetic_energy": 0.0, "max_speed": 0.0, "non_finite": 0, "max_density_deviation": 0.0}
+        s = self.comm.allreduce([d["kinetic_energy"], d["non_finite"]], "sum")
+        x = self.comm.allreduce([d["max_speed"], d["max_density_deviation"]], "max")
+        return {"kinetic_energy": float(s[0]), "max_speed": float(x[0]), "non_finite": int(s[1]),
+                "max_density_deviation": float(x[1])}
+
+    def check_stable(self) -> dict[str, float]:
+        d = self.diagnostics()
+        if d["max_speed"] * self.dt > self.width - 2.0 * self.scene.h:
+            # the halo skin no longer covers a step's relative motion: neighbours near slab faces may be missed
+            if self.skin_warnings == 0 and self.root:
+                print(f"scourhpc: warning: u_max dt = {d['max_speed'] * self.dt:.3g} m exceeds the halo skin "
+                      f"{self.width - 2 * self.scene.h:.3g} m; raise SCOURHPC_HALO_SKIN", file=sys.stderr)
+            self.skin_warnings += 1
+        if d["non_finite"] > 0:
+            h = self.state.host()  # compact after diagnostics(): owned particles only
+            vals = np.c_[h["position"], h["velocity"], h["density"], h["pressure"]]
+            bad = np.nonzero(~np.all(np.isfinite(vals), axis=1))[0][:10]
+            names = self.model.table.names
+            worst = [{"id": int(h["id"][k]), "rank": self.comm.rank, "phase": names[int(h["phase"][k])],
+                      "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
+                      "density": float(h["density"][k]), "pressure": float(h["pressure"][k])} for k in bad]
+            worst = [w for part in self.comm.allgather_obj(worst) for w in part][:10]
+            raise Unstable({"message": f"non-finite values in {d['non_finite']} particle(s)", "check": "non_finite",
+                            "step": self.step_count, "time": self.time, "worst": worst})
+        return d
+
+    def particle_counts(self) -> dict[str, int]:
+        ph = self.state.phase.numpy()[: self.state.n][self.state.ghost.numpy()[: self.state.n] == 0]
+        loc = np.bincount(ph, minlength=self.model.table.n).astype(np.float64)
+        tot = self.comm.allreduce(loc, "sum")
+        return {name: int(tot[k]) for k, name in enumerate(self.model.table.names)}
+
+    def _mass_by_phase(self) -> dict[str, float]:
+        t = self.model.table
+        c = self.particle_counts()
+        return {name: float(c[name] * t.mass[k]) for k, name in enumerate(t.names)}
+
+    def write_snapshot(self, run_dir: Path) -> str | None:
+        """Gathered to rank 0 and written as one file (sorted by id, so any rank count gives the same file)."""
+        with self._wall("snapshot"):
+            parts = self.comm.gather_obj(self.state.owned_host(), root=0)
+            if parts is None:
+                return None
+            h = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+            order = np.argsort(h["id"], kind="stable")
+            h = {k: v[order] for k, v in h.items()}
+            return write_snapshot(run_dir, step=self.step_count, time=self.time, dx=self.scene.dx, h=self.scene.h,
+                                  phase_names=self.model.table.names, fields=h)
+
+    # -------------------------------------------------------------------------------------------- a run
+    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True,  # noqa: C901
+            monitor_every: int = 20) -> dict:
+        """The serial loop, made collective: every rank takes the same decisions (same t, same global dt),
+        rank 0 alone writes files."""
+        from scourhpc.parallel.recorders import ParallelRecorders
+
+        s, comm = self.scene, self.comm
+        run_dir = Path(run_dir)
+        if self.root:
+            run_dir.mkdir(parents=True, exist_ok=True)
+        end = s.end_time if end_time is None else end_time
+        devices = [str(d) for d in comm.allgather_obj(str(self.device))]
+        counts0 = [int(v) for v in comm.allgather(float(self.state.n)).ravel()]
+        info = RunInfo(run_dir, {
+            "scene": s.raw, "scene_name": s.name, "versions": versions(), "devices": devices,
+            "ranks": comm.size, "particles": dict(self.global_counts), "n_particles": self.n_global,
+            "effects": [{"name": e.name, "reason": e.reason} for e in self.model.effects],
+            "plan": plan_flags(self.model.plan), "dx": s.dx, "h": s.h, "c0": dict(zip(self.model.table.names,
+                                                                                       self.model.table.c0.tolist())),
+            "status": "running", "end_time": end,
+            "decomposition": {"axis": AXES[self.axis], "init": self.cfg.init, "cuts_initial": self.cuts.tolist(),
+                              "halo_width": self.width, "balance_every": self.cfg.balance_every,
+                              "balance_by": self.cfg.balance_by, "particles_per_rank_initial": counts0,
+                              "imbalance_initial": self.initial_imbalance}})
+        self.info = info
+        write = info.write if self.root else (lambda: None)
+        write()
+        rec = ParallelRecorders(self.model, run_dir, self)
+        out = s.output
+        events = {"gauge": 0.0, "snapshot": 0.0}
+        last = {"gauge": -math.inf, "snapshot": -math.inf}
+        profile_times = sorted(out.profile_times)
+        bar = Progress(end, enabled=progress and self.root, log_interval_s=out.log_interval)
+        wall0 = time.perf_counter()
+        status, diag = "completed", None
+        mass0 = self._mass_by_phase()
+
+        def record(final: bool = False) -> None:
+            nonlocal profile_times
+            t = self.time
+            eps = 1e-9 * max(1.0, end)
+            if (t + eps >= events["gauge"] or final) and t > last["gauge"] + eps:
+                with self._wall("record"):
+                    rec.sample_gauges(t, self.state, self.cells.starts)
+                last["gauge"] = t
+                events["gauge"] = (math.floor(t / out.gauge_interval + 1e-6) + 1) * out.gauge_interval
+            while profile_times and t + eps >= profile_times[0]:
+                with self._wall("record"):
+                    rec.sample_profiles(t, self.state, self.cells.starts)
+                profile_times = profile_times[1:]
+            if (t + eps >= events["snapshot"] or final) and t > last["snapshot"] + eps:
+                self.write_snapshot(run_dir)
+                last["snapshot"] = t
+                events["snapshot"] = (math.floor(t / out.snapshot_interval + 1e-6) + 1) * out.snapshot_interval
+                rec.flush()
+                info.update(steps=self.step_count, simulated_time=t, wall_time=time.perf_counter() - wall0,
+                            time_per_pass=dict(self.timer.total))
+                write()
+
+        try:
+            self.neighbours()
+            record()
+            while self.time < end * (1 - 1e-12):
+                nxt = min([events["gauge"], events["snapshot"], end] + profile_times[:1])
+                self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
+                if self.step_count % monitor_every == 0:
+                    self.check_stable()
+                if self.time + 1e-9 * max(1.0, end) >= nxt:
+                    self.neighbours()
+                    record()
+                bar.update(self.time, self.dt, self.step_count)
+            self.check_stable()
+        except Unstable as e:
+            status, diag = "unstable", e.diagnostic
+        except BaseException as e:
+            if self.root:
+                rank, msg = (e.rank, e.message) if isinstance(e, RemoteFailure) else (0, f"{type(e).__name__}: {e}")
+                info.update(status="failed", steps=self.step_count, simulated_time=self.time,
+                            wall_time=time.perf_counter() - wall0, error=msg, failed_rank=rank)
+                info.write()
+                bar.close("failed")
+            raise
+        finally:
+            self.timer.resolve()
+        if status == "completed":
+            self.neighbours()
+            record(final=True)
+        rec.flush()
+        mass1 = self._mass_by_phase()
+        wall = time.perf_counter() - wall0
+        final_diag = self.diagnostics() if diag is None else None
+        per_rank = comm.allgather_obj({"time_per_pass": dict(self.timer.total), "mpi_wait_s": comm.wait_time,
+                                       "n_own": int(self.state.n), "overlap": dict(self.overlap),
+                                       "mean_halo": self.halo_sum / max(self.halo_builds, 1)})
+        passes = sorted({k for r in per_rank for k in r["time_per_pass"]})
+        tmax = {k: max(r["time_per_pass"].get(k, 0.0) for r in per_rank) for k in passes}
+        counts1 = [r["n_own"] for r in per_rank]
+        info.update(status=status, steps=self.step_count, simulated_time=self.time, wall_time=wall,
+                    time_per_pass=tmax, mass_initial=mass0, mass_final=mass1, diagnostics=final_diag,
+                    particle_steps_per_second=self.n_global * self.step_count / max(wall, 1e-9))
+        info.data["decomposition"].update(
+            cuts_final=self.cuts.tolist(), particles_per_rank_final=counts1,
+            imbalance_final=decomp.imbalance(counts1), halo_particles_per_rank=[r["mean_halo"] for r in per_rank],
+            skin_warnings=self.skin_warnings)
+        info.update(balance=self.balance_log, ranks_detail=per_rank)
+        if diag is not None:
+            info.update(diagnostic=diag)
+        write()
+        bar.close(status)
+        return dict(info.data)

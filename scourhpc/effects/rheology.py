@@ -11,6 +11,7 @@ Zero strain rate (un-yielded or at-rest sediment): [1 - exp(-m s)] / s -> m, so 
 for x = m s < 0.25 to avoid float32 cancellation. The power-law part diverges for n < 1 as II_D -> 0: there, and
 only there, II_D is floored at II_D_MIN = 1e-12 s^-2 (s = 1e-6 s^-1), which caps mu_eff at
 mu (4e-12)^((n-1)/2) (e.g. 707 mu for n = 0.5). For n >= 1 the term is exact (0 or 2 mu at II_D = 0).
+At rest mu_eff = |tau_y| m / 2 + ...: large m stiffens the viscous time-step limit h^2 / nu of eq. 3.9.
 """
 
 from __future__ import annotations

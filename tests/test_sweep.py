@@ -254,6 +254,11 @@ def test_collect_grid_with_different_dx_and_a_failure(tmp_path):
     assert ds["device"].sel(nu=2e-3, dx=0.01).item() == ""
     assert np.isnan(ds["steps"].sel(nu=2e-3, dx=0.01))
     assert ds["pass_time"].sel(nu=1e-3, dx=0.02, **{"pass": "forces"}).item() == 1.0
+    # a member folder deleted altogether keeps its place on the grid (from sweep.json)
+    shutil.rmtree(out / "nu=0.002_dx=0.01")
+    again = collect([out])
+    assert again["water_level"].dims == ds["water_level"].dims
+    assert again["status"].sel(nu=2e-3, dx=0.01).item() == "missing"
     # round trip through netCDF: xarray opens it with the same content
     nc = write_netcdf(ds, tmp_path / "sweep.nc")
     back = xr.open_dataset(nc)
@@ -449,6 +454,11 @@ def test_module_entry_point(tmp_path):
                        capture_output=True, text=True, env=env)
     assert r.returncode == 0 and "completed" in r.stdout
     assert status_main([str(tmp_path), "--quiet"]) == 1
+    # and through the main CLI
+    r = subprocess.run([sys.executable, "-m", "scourhpc", "collect", str(tmp_path / "a"), "--out",
+                        str(tmp_path / "a.nc")], capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    assert xr.open_dataset(tmp_path / "a.nc")["member"].values.tolist() == ["a"]
 
 
 # ------------------------------------------------------------------------------ Slurm and PBS arrays

@@ -249,6 +249,12 @@ def collect(paths: list[str | Path], *, time_axis: str = "first", x: np.ndarray 
         raise SweepError(f"time axis must be 'first' or 'union', got {time_axis!r}")
     dirs, sweep_info = _member_dirs([Path(p) for p in paths])
     runs = [load_member(d) for d in dirs]
+    for r in runs:
+        known = (sweep_info or {}).get("member_params", {})
+        if not r.info and r.name in known:
+            r.info = {"params": known[r.name], "dims": sweep_info.get("dims", []),
+                      "combine": sweep_info.get("combine")}
+            r.params = dict(known[r.name])
     param_opts = parse_param_options(params or [])
     kind, dims = _layout(runs, param_opts, sweep_info)
     names = [d["name"] for d in dims]

@@ -278,5 +278,7 @@ def write_sweep_json(spec: SweepSpec, out: Path, members: list[Member]) -> None:
         "dims": [{"name": p.name, "key": p.key, "values": list(p.values), "units": p.units,
                   "long_name": p.long_name} for p in spec.parameters],
         "members": [m.name for m in members],
+        # so collect places a member whose folder was deleted, too
+        "member_params": {m.name: m.params for m in members},
     }
     atomic_write(Path(out) / "sweep.json", json.dumps(info, indent=1) + "\n")

@@ -65,20 +65,21 @@ class Model:
 
 
 def make_grid(scene: Scene) -> tuple[Grid, tuple[int, int, int], np.ndarray]:
-    """Cells of at least 2h over the domain; along a periodic x the cells tile the period exactly."""
+    """Cells of at least h (half the support) over the domain; along a periodic x they tile the period exactly."""
     dim = scene.dim
     lo = np.array(list(scene.domain_min) + [0.0] * (3 - dim))
     hi = np.array(list(scene.domain_max) + [0.0] * (3 - dim))
-    cell = 2.0 * scene.h
+    reach = 2.0 * scene.h
+    cell = scene.h
     period = 0.0
     if "x" in scene.periodic:
         period = hi[0] - lo[0]
         nxp = int(math.floor(period / cell))
-        if nxp < 3:
+        if nxp < 5:  # the support box (4h + one cell) must not wrap onto itself
             from scourhpc.scene import SceneError
 
-            raise SceneError(f"domain: a periodic x needs at least 3 cells of 2h = {cell:g} m; lengthen the domain "
-                             "or reduce scene.dx")
+            raise SceneError(f"domain: a periodic x needs a length of at least 5h = {5 * cell:g} m; lengthen the "
+                             "domain or reduce scene.dx")
         cell = period / nxp
     shape = [max(1, int(math.ceil((hi[a] - lo[a]) / cell))) for a in range(3)]
     if dim == 2:
@@ -87,6 +88,8 @@ def make_grid(scene: Scene) -> tuple[Grid, tuple[int, int, int], np.ndarray]:
         shape[0] = int(round(period / cell))
     g = Grid()
     g.inv_cell = 1.0 / cell
+    g.cell = cell
+    g.reach = reach
     g.nx, g.ny, g.nz = shape
     g.period_x = period
     return g, tuple(shape), lo

@@ -13,6 +13,7 @@ Passes (cell-sorted arrays, positions relative to the grid origin, 2-D runs with
 from __future__ import annotations
 
 import functools
+import os
 
 import warp as wp
 
@@ -22,7 +23,7 @@ from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho
 from scourhpc.effects.kernel import wendland_f
 from scourhpc.effects.pressure import pressure_pair
 from scourhpc.effects.viscosity import pack_a, pack_b, strain_rate, stress_pair, unpack
-from scourhpc.kernels.neighbours import Grid, cell_coord, cell_range, row_range
+from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo
 from scourhpc.plan import Plan
 
 
@@ -60,6 +61,10 @@ class Passes:
         self.rates = rates
 
 
+# fast_math (approximate division/sqrt on CUDA) only where asked: a measured option, not a default
+_OPTS = {"fast_math": os.environ.get("SCOURHPC_FAST_MATH", "0") == "1"}
+
+
 @functools.cache
 def make_passes(plan: Plan) -> Passes:
     DIM3 = plan.dim == 3
@@ -69,8 +74,6 @@ def make_passes(plan: Plan) -> Passes:
     GRAV = plan.gravity
     PER = plan.periodic_x
     DHYD = plan.delta_hydrostatic
-    Z0 = -1 if DIM3 else 0
-    Z1 = 2 if DIM3 else 1
 
     @wp.func
     def image(xij: wp.vec3, grid: Grid) -> wp.vec3:
@@ -93,7 +96,7 @@ def make_passes(plan: Plan) -> Passes:
             g += vol_j * wp.outer(wp.vec3(vj[0], vj[1], vj[2]) - ui, gw)
         return g
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", module_options=_OPTS)
     def stress(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
                starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
                jtab: wp.array(dtype=wp.vec2), tau_a: wp.array(dtype=wp.vec3), tau_b: wp.array(dtype=wp.vec3)):
@@ -102,19 +105,21 @@ def make_passes(plan: Plan) -> Passes:
         xi = wp.vec3(p4[0], p4[1], p4[2])
         v4 = vel[i]
         ui = wp.vec3(v4[0], v4[1], v4[2])
-        c = cell_coord(xi, grid)
+        lo = scan_lo(xi, grid)
+        hi = scan_hi(xi, grid)
         g = wp.mat33()
-        for dz in range(Z0, Z1):
-            for dy in range(-1, 2):
-                if wp.static(PER):
-                    for dx in range(-1, 2):
-                        rr = cell_range(starts, c[0] + dx, c[1] + dy, c[2] + dz, grid)
+        for cz in range(lo[2], hi[2] + 1):
+            for cy in range(lo[1], hi[1] + 1):
+                if row_gap2(xi, cy, cz, grid) < sim.support2:
+                    if wp.static(PER):
+                        for cx in range(lo[0], hi[0] + 1):
+                            rr = cell_range(starts, cx, cy, cz, grid)
+                            for j in range(rr[0], rr[1]):
+                                g = grad_pair(j, xi, ui, pos, vel, phase, jtab, sim, grid, g)
+                    else:
+                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
                             g = grad_pair(j, xi, ui, pos, vel, phase, jtab, sim, grid, g)
-                else:
-                    rr = row_range(starts, c, dy, dz, grid)
-                    for j in range(rr[0], rr[1]):
-                        g = grad_pair(j, xi, ui, pos, vel, phase, jtab, sim, grid, g)
         tau = (2.0 * rows[phase[i]].mu) * strain_rate(g)  # eqs. 3.12-3.13
         tau_a[i] = pack_a(tau)
         tau_b[i] = pack_b(tau)
@@ -152,7 +157,7 @@ def make_passes(plan: Plan) -> Passes:
                                        gw)
         return acc, drho
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", module_options=_OPTS)
     def rates(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
               starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
               jtab: wp.array(dtype=wp.vec2), tau_a: wp.array(dtype=wp.vec3), tau_b: wp.array(dtype=wp.vec3),
@@ -170,22 +175,24 @@ def make_passes(plan: Plan) -> Passes:
         tau_i = wp.mat33()
         if wp.static(LAM):
             tau_i = unpack(tau_a[i], tau_b[i])
-        c = cell_coord(xi, grid)
+        lo = scan_lo(xi, grid)
+        hi = scan_hi(xi, grid)
         acc = wp.vec3()
         drho = float(0.0)
-        for dz in range(Z0, Z1):
-            for dy in range(-1, 2):
-                if wp.static(PER):
-                    for dx in range(-1, 2):
-                        rr = cell_range(starts, c[0] + dx, c[1] + dy, c[2] + dz, grid)
+        for cz in range(lo[2], hi[2] + 1):
+            for cy in range(lo[1], hi[1] + 1):
+                if row_gap2(xi, cy, cz, grid) < sim.support2:
+                    if wp.static(PER):
+                        for cx in range(lo[0], hi[0] + 1):
+                            rr = cell_range(starts, cx, cy, cz, grid)
+                            for j in range(rr[0], rr[1]):
+                                acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i,
+                                                      pos, vel, phase, jtab, tau_a, tau_b, sim, grid, acc, drho)
+                    else:
+                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i, pos, vel,
-                                                  phase, jtab, tau_a, tau_b, sim, grid, acc, drho)
-                else:
-                    rr = row_range(starts, c, dy, dz, grid)
-                    for j in range(rr[0], rr[1]):
-                        acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i, pos, vel, phase,
-                                              jtab, tau_a, tau_b, sim, grid, acc, drho)
+                            acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i, pos,
+                                                  vel, phase, jtab, tau_a, tau_b, sim, grid, acc, drho)
         if wp.static(GRAV):
             acc += sim.gravity
         acc_out[i] = acc

@@ -1,9 +1,11 @@
 """Cell-linked neighbour search on particles reordered by cell (x fastest), rebuilt every step.
 
-Cells are 2h wide, so all neighbours of a particle lie in the 3 (2-D) or 9 (3-D) rows of three consecutive
-cells around it; with x-fastest cell ids each row is one contiguous index range of the sorted arrays, so the
-interaction loops read neighbours as coalesced runs instead of hashed lookups. Particles outside the grid are
-clamped into its edge cells: clamping is monotone, so no pair within 2h is ever missed.
+Cells are h wide (half the support). A particle scans only the cells that its support box [x - 2h, x + 2h]
+touches, and skips the rows (fixed y, z) whose footprint lies farther than 2h: about 100 h^3 of candidates in
+3-D instead of the 216 h^3 of 2h cells, for a 33.5 h^3 sphere. With x-fastest cell ids each row is one
+contiguous index range of the sorted arrays, so neighbours are read as coalesced runs, not hashed lookups.
+Particles outside the grid are clamped into its edge cells: clamping is monotone, so no pair within 2h is
+ever missed.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import warp as wp
 @wp.struct
 class Grid:
     inv_cell: float
+    cell: float
+    reach: float  # kernel support 2h
     nx: int
     ny: int
     nz: int
@@ -68,15 +72,48 @@ def gather(src: wp.array(dtype=Any), order: wp.array(dtype=wp.int32), dst: wp.ar
 
 
 @wp.func
-def row_range(starts: wp.array(dtype=wp.int32), c: wp.vec3i, dy: int, dz: int, g: Grid) -> wp.vec2i:
-    """Index range [begin, end) of the cells (cx-1 .. cx+1, cy+dy, cz+dz); empty when the row is off-grid."""
-    y = c[1] + dy
-    z = c[2] + dz
-    if y < 0 or y >= g.ny or z < 0 or z >= g.nz:
-        return wp.vec2i(0, 0)
-    base = g.nx * (y + g.ny * z)
-    x0 = wp.max(c[0] - 1, 0)
-    x1 = wp.min(c[0] + 1, g.nx - 1)
+def scan_lo(p: wp.vec3, g: Grid) -> wp.vec3i:
+    """Lowest cell touched by the support box of p (x unclamped along a periodic x)."""
+    cx = int(wp.floor((p[0] - g.reach) * g.inv_cell))
+    if g.period_x <= 0.0:
+        cx = wp.clamp(cx, 0, g.nx - 1)
+    cy = wp.clamp(int(wp.floor((p[1] - g.reach) * g.inv_cell)), 0, g.ny - 1)
+    cz = wp.clamp(int(wp.floor((p[2] - g.reach) * g.inv_cell)), 0, g.nz - 1)
+    return wp.vec3i(cx, cy, cz)
+
+
+@wp.func
+def scan_hi(p: wp.vec3, g: Grid) -> wp.vec3i:
+    cx = int(wp.floor((p[0] + g.reach) * g.inv_cell))
+    if g.period_x <= 0.0:
+        cx = wp.clamp(cx, 0, g.nx - 1)
+    cy = wp.clamp(int(wp.floor((p[1] + g.reach) * g.inv_cell)), 0, g.ny - 1)
+    cz = wp.clamp(int(wp.floor((p[2] + g.reach) * g.inv_cell)), 0, g.nz - 1)
+    return wp.vec3i(cx, cy, cz)
+
+
+@wp.func
+def row_gap2(p: wp.vec3, cy: int, cz: int, g: Grid) -> float:
+    """Squared distance from p to the y-z footprint of row (cy, cz); edge rows extend to infinity (clamping)."""
+    y0 = float(cy) * g.cell
+    z0 = float(cz) * g.cell
+    dy = float(0.0)
+    dz = float(0.0)
+    if p[1] < y0 and cy > 0:
+        dy = y0 - p[1]
+    if p[1] > y0 + g.cell and cy < g.ny - 1:
+        dy = p[1] - y0 - g.cell
+    if p[2] < z0 and cz > 0:
+        dz = z0 - p[2]
+    if p[2] > z0 + g.cell and cz < g.nz - 1:
+        dz = p[2] - z0 - g.cell
+    return dy * dy + dz * dz
+
+
+@wp.func
+def run_range(starts: wp.array(dtype=wp.int32), x0: int, x1: int, cy: int, cz: int, g: Grid) -> wp.vec2i:
+    """Index range [begin, end) of the contiguous cells x0..x1 of row (cy, cz)."""
+    base = g.nx * (cy + g.ny * cz)
     return wp.vec2i(starts[base + x0], starts[base + x1 + 1])
 
 

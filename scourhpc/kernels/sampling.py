@@ -7,7 +7,7 @@ import warp as wp
 
 from scourhpc.effects.kernel import wendland_w
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.neighbours import Grid, cell_coord, cell_range
+from scourhpc.kernels.neighbours import Grid, cell_range, scan_hi, scan_lo
 
 
 @wp.kernel
@@ -17,15 +17,13 @@ def sample_points(points: wp.array(dtype=wp.vec3), pos: wp.array(dtype=wp.vec4),
     """out[k] = (sum_liquid V_j W, sum_sediment V_j W, sum_wall V_j W, sum_fluid p_j V_j W) at point k."""
     k = wp.tid()
     x = points[k]
-    c = cell_coord(x, grid)
+    lo = scan_lo(x, grid)
+    hi = scan_hi(x, grid)
     s = wp.vec4()
-    z0 = -three_d
-    for dz in range(z0, three_d + 1):
-        for dy in range(-1, 2):
-            for dx in range(-1, 2):
-                if grid.period_x <= 0.0 and (c[0] + dx < 0 or c[0] + dx >= grid.nx):
-                    continue
-                rr = cell_range(starts, c[0] + dx, c[1] + dy, c[2] + dz, grid)
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
+            for cx in range(lo[0], hi[0] + 1):
+                rr = cell_range(starts, cx, cy, cz, grid)
                 for j in range(rr[0], rr[1]):
                     pj = pos[j]
                     d = x - wp.vec3(pj[0], pj[1], pj[2])
@@ -56,15 +54,13 @@ def front_position(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32)
         return
     p = pos[i]
     x = wp.vec3(p[0], p[1], p[2])
-    c = cell_coord(x, grid)
+    lo = scan_lo(x, grid)
+    hi = scan_hi(x, grid)
     count = int(0)
-    z0 = -three_d
-    for dz in range(z0, three_d + 1):
-        for dy in range(-1, 2):
-            for dx in range(-1, 2):
-                if c[0] + dx < 0 or c[0] + dx >= grid.nx:
-                    continue
-                rr = cell_range(starts, c[0] + dx, c[1] + dy, c[2] + dz, grid)
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
+            for cx in range(lo[0], hi[0] + 1):
+                rr = cell_range(starts, cx, cy, cz, grid)
                 for j in range(rr[0], rr[1]):
                     if j != i and rows[phase[j]].kind == 0:
                         pj = pos[j]

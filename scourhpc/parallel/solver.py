@@ -16,6 +16,7 @@ send the same particles and the receiver scatters them into the slots the sort g
 
 from __future__ import annotations
 
+import copy
 import math
 import sys
 import time
@@ -147,6 +148,11 @@ class ParallelSolver(Solver):
         id_bits = max(1, int(particles.id.max()).bit_length()) if particles.n else 1
         self.cells = SlabCellList(self.state.capacity, self.model.grid_shape, device, id_bits)
         self.buf = Buffers(device)
+        # run the stress pass here, so the tau exchange fits between it and the serial rates(); a copy, since
+        # make_passes() caches one Passes object per plan for every Model
+        self._stress = self.model.passes.stress
+        self.model.passes = copy.copy(self.model.passes)
+        self.model.passes.stress = None
         self.global_counts = {name: int(np.sum(particles.phase == k)) for k, name in enumerate(self.model.table.names)}
         self.n_global = int(particles.n)
         self._expanded = False
@@ -297,17 +303,15 @@ class ParallelSolver(Solver):
 
     # ------------------------------------------------------------------------------------- evaluations
     def rates(self) -> None:
+        """The stress pass, the halo tau exchange (the rates pass reads tau of neighbours, so halo tau must be
+        the owners' complete values), then the serial rates() with the stress pass taken out of its plan."""
         m, st, c = self.model, self.state, self.cells
-        if m.passes.stress is not None:
+        if self._stress is not None:
             with self.timer("stress"):
-                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                        m.jtab], outputs=[st.tau_a, st.tau_b], device=self.device)
-            # the rates pass reads tau of neighbours: halo tau must be the owners' (complete) values
+                wp.launch(self._stress, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
+                                                      m.jtab], outputs=[st.tau_a, st.tau_b], device=self.device)
             self._transfer(TAU_FIELDS, self._send_sorted, self._scatter)
-        with self.timer("rates"):
-            wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                   m.jtab, st.tau_a, st.tau_b], outputs=[st.acc, st.drho],
-                      device=self.device)
+        super().rates()
 
     def compute_dt(self, t_cap: float = math.inf) -> float:
         m, st = self.model, self.state

@@ -148,7 +148,7 @@ def load_member(d: Path) -> MemberRun:
     return run
 
 
-def _layout(runs: list[MemberRun], param_opts: list[tuple[str, str]], sweep_info: dict | None):
+def _layout(runs: list[MemberRun], param_opts: list[tuple[str, str]]):
     """(kind, dims) where kind is 'grid' or 'member' and dims = [{name, key, values, units, long_name}]."""
     if param_opts:
         for r in runs:
@@ -256,7 +256,7 @@ def collect(paths: list[str | Path], *, time_axis: str = "first", x: np.ndarray 
                       "combine": sweep_info.get("combine")}
             r.params = dict(known[r.name])
     param_opts = parse_param_options(params or [])
-    kind, dims = _layout(runs, param_opts, sweep_info)
+    kind, dims = _layout(runs, param_opts)
     names = [d["name"] for d in dims]
     good = [r for r in runs if r.ok]
 

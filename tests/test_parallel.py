@@ -1,0 +1,280 @@
+"""MPI slab decomposition (issue 5): `mpiexec -n K python -m scourhpc run ...` as subprocesses, compared with
+the 1-rank run particle by particle (matched by id). Plus host-side unit tests of the slab geometry."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scourhpc.io import read_snapshot
+from scourhpc.parallel import decomp
+
+ROOT = Path(__file__).resolve().parents[1]
+TOL = 1e-5  # acceptance: relative to the largest magnitude of the field in the 1-rank run
+# ~200 steps of dambreak2d at its default dx (dt ~ 6e-5 s); one snapshot mid-run and one at the end
+DAMBREAK = ["dambreak2d", "--end-time", "0.012", "--set", "output.snapshot_interval=0.006",
+            "--set", "output.gauge_interval=0.001"]
+
+
+def _mpiexec() -> str | None:
+    cand = Path(sys.executable).parent / "mpiexec"
+    if cand.exists():
+        return str(cand)
+    return shutil.which("mpiexec")
+
+
+def _mpi_ready() -> bool:
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        return False
+    return _mpiexec() is not None
+
+
+mpi = pytest.mark.skipif(not _mpi_ready(), reason="needs mpi4py and an mpiexec (pip install mpich)")
+
+
+def mpirun(n: int, out: Path, scene_args: list[str], env: dict[str, str] | None = None,
+           timeout: float = 150) -> subprocess.CompletedProcess:
+    e = {k: v for k, v in os.environ.items() if not k.startswith("SCOURHPC_")}
+    e.update(PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""), PYTHONUNBUFFERED="1")
+    e.update(env or {})
+    cmd = [_mpiexec(), "-n", str(n), sys.executable, "-m", "scourhpc", "run", *scene_args, "--device", "cpu",
+           "--out", str(out), "--no-progress"]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=e, timeout=timeout)
+
+
+def snapshots(run: Path) -> list[Path]:
+    return sorted((run / "particles").glob("snap_*.h5"))
+
+
+def by_id(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    f, a = read_snapshot(path)
+    order = np.argsort(f["id"])
+    return {k: v[order] for k, v in f.items()}, a
+
+
+def rel_dev(a: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.max(np.abs(a - ref)) / max(float(np.max(np.abs(ref))), 1e-30)) if ref.size else 0.0
+
+
+def compare_runs(ref: Path, other: Path) -> dict[str, float]:
+    """Largest relative deviations of `other` from `ref` over every snapshot and gauges.nc; also checks that
+    every snapshot holds the same particles (ids, phases) at the same times."""
+    import xarray as xr
+
+    sr, so = snapshots(ref), snapshots(other)
+    assert len(sr) == len(so) >= 2, (sr, so)
+    dev: dict[str, float] = {}
+    for a, b in zip(sr, so):
+        fa, aa = by_id(a)
+        fb, ab = by_id(b)
+        assert aa["step"] == ab["step"] and aa["time"] == ab["time"]
+        assert np.array_equal(fa["id"], fb["id"]), "particle ids differ (lost or duplicated particles)"
+        assert np.array_equal(fa["phase"], fb["phase"])
+        for k in ("position", "velocity", "density", "pressure"):
+            dev[k] = max(dev.get(k, 0.0), rel_dev(fb[k], fa[k]))
+    with xr.open_dataset(ref / "gauges.nc") as ga, xr.open_dataset(other / "gauges.nc") as gb:
+        assert np.array_equal(ga["time"].values, gb["time"].values)
+        for v in ga.data_vars:
+            x, y = ga[v].values, gb[v].values
+            assert np.array_equal(np.isnan(x), np.isnan(y)), v
+            ok = ~np.isnan(x)
+            dev["gauges:" + v] = rel_dev(y[ok], x[ok])
+    return dev
+
+
+def run_json(run: Path) -> dict:
+    return json.loads((run / "run.json").read_text())
+
+
+# ----------------------------------------------------------------------------------------- unit tests
+def test_owners_and_quantile_cuts():
+    x = np.r_[np.zeros(10), np.linspace(1.0, 2.0, 30)]
+    cuts = decomp.quantile_cuts(x, 4)
+    counts = np.bincount(decomp.owners(x, cuts), minlength=4)
+    assert counts.sum() == 40 and counts.min() >= 10 and counts.max() <= 11  # ten identical x cannot be split
+    assert np.all(np.diff(cuts) >= 0)
+    # a particle exactly on a cut belongs to the upper slab, as in the device kernel
+    assert decomp.owners(np.array([0.5, 0.49]), np.array([0.5])).tolist() == [1, 0]
+
+
+def test_histogram_cuts_balance_and_partners():
+    rng = np.random.default_rng(1)
+    x = np.r_[rng.uniform(0.0, 0.1, 3000), rng.uniform(0.1, 1.0, 1000)]  # skewed
+    edges = np.linspace(0.0, 1.0, 2001)
+    hist = np.histogram(x, edges)[0].astype(float)
+    cuts = decomp.histogram_cuts(edges, hist, 3)
+    assert decomp.imbalance(np.bincount(decomp.owners(x, cuts), minlength=3)) < 0.02
+    assert decomp.imbalance([1, 1, 4]) == pytest.approx(1.0)
+    # thin slabs: a partner two slabs away is still within the halo width; periodic seams connect the ends
+    c = np.array([0.3, 0.32, 0.7])
+    assert decomp.halo_partners(c, 0, 0.05, 0.0, (0.0, 1.0)) == [1, 2]
+    assert decomp.halo_partners(c, 3, 0.05, 0.0, (0.0, 1.0)) == [2]
+    assert decomp.halo_partners(c, 3, 0.05, 1.0, (0.0, 1.0)) == [0, 2]
+
+
+# ------------------------------------------------------------------------------------------- MPI runs
+@pytest.fixture(scope="module")
+def dambreak_runs(tmp_path_factory) -> dict[int, Path]:
+    if not _mpi_ready():
+        pytest.skip("needs mpi4py and an mpiexec")
+    base = tmp_path_factory.mktemp("dambreak")
+    runs = {}
+    for n in (1, 2, 3):
+        out = base / f"n{n}"
+        r = mpirun(n, out, DAMBREAK)
+        assert r.returncode == 0, r.stdout + r.stderr
+        runs[n] = out
+    return runs
+
+
+@mpi
+@pytest.mark.mpi
+@pytest.mark.parametrize("n", [2, 3])
+def test_dambreak_matches_one_rank(dambreak_runs, n):
+    ref, run = dambreak_runs[1], dambreak_runs[n]
+    i1, i = run_json(ref), run_json(run)
+    assert i["status"] == "completed" and i["ranks"] == n and len(i["devices"]) == n
+    assert i["steps"] == i1["steps"] >= 190
+    assert i["particles"] == i1["particles"]
+    assert i["mass_final"] == i1["mass_final"] == i1["mass_initial"]
+    dev = compare_runs(ref, run)
+    print(f"\n{n} ranks vs 1: max relative deviation {dev}")
+    for k, v in dev.items():
+        assert v <= TOL, (k, v)
+    d = i["decomposition"]
+    assert d["axis"] == "x" and len(d["cuts_final"]) == n - 1
+    assert sum(d["particles_per_rank_final"]) == sum(i["particles"].values())
+    assert all(h > 0 for h in d["halo_particles_per_rank"])
+    for k in ("halo_pack", "halo_transfer", "halo_unpack", "migrate", "rates", "stress", "neighbours"):
+        assert i["time_per_pass"][k] > 0, k
+
+
+@mpi
+@pytest.mark.mpi
+def test_parallel_run_directory_contract(dambreak_runs):
+    checker = ROOT.parent / "shared" / "tools" / "check_run.py"
+    if not checker.is_file():
+        pytest.skip("../shared/tools/check_run.py is not beside this checkout")
+    chk = subprocess.run([sys.executable, str(checker), str(dambreak_runs[3])], capture_output=True, text=True)
+    assert chk.returncode == 0, chk.stdout + chk.stderr
+
+
+CROSSING = """
+[scene]
+name = "crossing"
+description = "a free block flying through two slab faces"
+dim = 2
+dx = 0.01
+end_time = {end}
+gravity = [0.0, 0.0]
+[domain]
+min = [0.0, -0.05]
+max = [1.0, 0.15]
+{periodic}
+[phases.water]
+kind = "liquid"
+rho0 = 1000.0
+viscosity = 1.0e-3
+c0 = 100.0
+[[fluid]]
+phase = "water"
+min = [0.04, 0.0]
+max = [0.24, 0.1]
+velocity = [40.0, 0.0]
+[output]
+gauge_interval = {gi}
+snapshot_interval = {si}
+"""
+
+
+@mpi
+@pytest.mark.mpi
+def test_particles_cross_two_slabs(tmp_path):
+    """Uniform slabs of 1/3 m, no rebalancing: the block (x 0.04..0.24 m) travels 0.65 m, so every particle
+    leaves slab 0 and ends in slab 2, migrating across two faces; all arrive, with the 1-rank state."""
+    scene = tmp_path / "crossing.toml"
+    scene.write_text(CROSSING.format(end=0.01625, periodic="", gi=0.001, si=0.01625 / 2))
+    env = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
+    r1 = mpirun(1, tmp_path / "n1", [str(scene)], env)
+    r3 = mpirun(3, tmp_path / "n3", [str(scene)], env)
+    assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr
+    cuts = run_json(tmp_path / "n3")["decomposition"]["cuts_final"]
+    first, _ = by_id(snapshots(tmp_path / "n3")[0])
+    last, _ = by_id(snapshots(tmp_path / "n3")[-1])
+    assert np.array_equal(first["id"], last["id"]) and len(np.unique(last["id"])) == len(last["id"]) == 200
+    assert np.all(decomp.owners(first["position"][:, 0], cuts) == 0)
+    assert np.all(decomp.owners(last["position"][:, 0], cuts) == 2)
+    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
+    print(f"\ncrossing, 3 ranks vs 1: {dev}")
+    for k in ("position", "velocity", "density", "pressure"):
+        assert dev[k] <= TOL, (k, dev[k])
+    assert np.allclose(last["velocity"][:, 0], 40.0, rtol=1e-3)
+
+
+@mpi
+@pytest.mark.mpi
+def test_periodic_seam(tmp_path):
+    """The same block through the periodic seam of a 1 m period: ranks 0 and 2 exchange halos and migrants
+    across it."""
+    scene = tmp_path / "seam.toml"
+    scene.write_text(CROSSING.format(end=0.02, periodic='periodic = ["x"]', gi=0.002, si=0.01)
+                     .replace("min = [0.04, 0.0]", "min = [0.7, 0.0]").replace("max = [0.24, 0.1]", "max = [0.9, 0.1]"))
+    env = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
+    r1 = mpirun(1, tmp_path / "n1", [str(scene)], env)
+    r3 = mpirun(3, tmp_path / "n3", [str(scene)], env)
+    assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr
+    first, _ = by_id(snapshots(tmp_path / "n3")[0])
+    last, _ = by_id(snapshots(tmp_path / "n3")[-1])
+    assert np.all(last["position"][:, 0] < first["position"][:, 0])  # moved 0.8 m forward: all wrapped
+    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
+    for k in ("position", "velocity", "density", "pressure"):
+        assert dev[k] <= TOL, (k, dev[k])
+
+
+@mpi
+@pytest.mark.mpi
+def test_rebalancing_evens_a_skewed_start(tmp_path, dambreak_runs):
+    """Equal-width slabs put the whole water column in slab 0; rebalancing every 50 steps brings the count
+    imbalance under 20 %, and moving the cuts changes no particle's state."""
+    out = tmp_path / "skewed"
+    r = mpirun(3, out, DAMBREAK, {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "50"})
+    assert r.returncode == 0, r.stderr
+    i = run_json(out)
+    d, bal = i["decomposition"], i["balance"]
+    assert d["imbalance_initial"] > 0.5, d
+    assert len(bal) >= 3 and bal[0]["imbalance_before"] > 0.5
+    for ev in bal:
+        assert ev["count_imbalance_after"] <= 0.2, ev
+        assert sum(ev["particles_after"]) == sum(ev["particles_before"]) == sum(i["particles"].values())
+    assert d["imbalance_final"] <= 0.2
+    print(f"\nimbalance: initial {d['imbalance_initial']:.3f}, after each rebalance "
+          f"{[round(ev['count_imbalance_after'], 3) for ev in bal]}, final {d['imbalance_final']:.3f}")
+    dev = compare_runs(dambreak_runs[1], out)
+    for k, v in dev.items():
+        assert v <= TOL, (k, v)
+
+
+@mpi
+@pytest.mark.mpi
+@pytest.mark.parametrize("rank", [1, 0])
+def test_rank_failure_stops_the_job(tmp_path, rank):
+    out = tmp_path / "failed"
+    t0 = time.monotonic()
+    r = mpirun(2, out, DAMBREAK, {"SCOURHPC_FAULT_RANK": str(rank), "SCOURHPC_FAULT_STEP": "5"}, timeout=60)
+    elapsed = time.monotonic() - t0
+    assert r.returncode != 0
+    assert elapsed < 30, elapsed
+    assert "fault injected" in r.stderr
+    i = run_json(out)
+    assert i["status"] == "failed" and i["failed_rank"] == rank and "fault injected" in i["error"]
+    assert i["steps"] <= 5

@@ -10,7 +10,7 @@ import warp as wp
 
 from scourhpc.build import Particles
 from scourhpc.effects.kernel import alpha_d
-from scourhpc.kernels.interactions import PhaseRow, Sim, make_passes
+from scourhpc.kernels.interactions import PhaseRow, Sim, fast_math_for, make_passes
 from scourhpc.kernels.neighbours import Grid, gather
 from scourhpc.phases import PhaseTable, build_table
 from scourhpc.plan import resolve
@@ -23,7 +23,8 @@ class Model:
         self.device = device
         self.table: PhaseTable = build_table(scene)
         self.plan, self.effects = resolve(scene)
-        self.passes = make_passes(self.plan)
+        self.fast_math = fast_math_for(device)
+        self.passes = make_passes(self.plan, self.fast_math)
         h = scene.h
         ph = scene.physics
         sim = Sim()

@@ -266,6 +266,23 @@ def test_rebalancing_evens_a_skewed_start(tmp_path, dambreak_runs):
 
 @mpi
 @pytest.mark.mpi
+def test_time_weighted_rebalancing(tmp_path, dambreak_runs):
+    """Cuts from measured compute time (noisy on shared CI cores, so only its bookkeeping and the unchanged
+    physics are asserted here; the count-weighted test above checks the balance itself)."""
+    out = tmp_path / "timed"
+    r = mpirun(2, out, DAMBREAK, {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "60",
+                                  "SCOURHPC_BALANCE_BY": "time"})
+    assert r.returncode == 0, r.stderr
+    bal = run_json(out)["balance"]
+    assert len(bal) == 3 and all(ev["by"] == "time" and ev["imbalance_before"] >= 0 for ev in bal)
+    assert bal[0]["particles_after"] != bal[0]["particles_before"]  # the skewed start did move
+    dev = compare_runs(dambreak_runs[1], out)
+    for k, v in dev.items():
+        assert v <= TOL, (k, v)
+
+
+@mpi
+@pytest.mark.mpi
 @pytest.mark.parametrize("rank", [1, 0])
 def test_rank_failure_stops_the_job(tmp_path, rank):
     out = tmp_path / "failed"

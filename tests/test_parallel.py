@@ -120,6 +120,10 @@ def test_histogram_cuts_balance_and_partners():
     assert decomp.halo_partners(c, 0, 0.05, 0.0, (0.0, 1.0)) == [1, 2]
     assert decomp.halo_partners(c, 3, 0.05, 0.0, (0.0, 1.0)) == [2]
     assert decomp.halo_partners(c, 3, 0.05, 1.0, (0.0, 1.0)) == [0, 2]
+    # periodic end slabs are finite, so a particle mid-slab is far from them over every image
+    lo, hi = decomp.slab_extent(c, 0, 1.0, 0.0)
+    assert (lo, hi) == (0.0, 0.3) and decomp.slab_extent(c, 3, 1.0, 0.0) == (0.7, 1.0)
+    assert decomp.slab_extent(c, 0, 0.0, 0.0)[0] == -decomp.BIG
 
 
 # ------------------------------------------------------------------------------------------- MPI runs
@@ -239,6 +243,9 @@ def test_periodic_seam(tmp_path):
     dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
     for k in ("position", "velocity", "density", "pressure"):
         assert dev[k] <= TOL, (k, dev[k])
+    halo = run_json(tmp_path / "n3")["decomposition"]["halo_particles_per_rank"]
+    print(f"\nseam: mean halo particles per rank {halo}")
+    assert max(halo) < 40  # about 3 columns of 10 per face crossing; whole partner slabs would be ~130
 
 
 @mpi

@@ -23,6 +23,15 @@ def slab_bounds(cuts: np.ndarray, r: int) -> tuple[float, float]:
     return lo, hi
 
 
+def slab_extent(cuts: np.ndarray, r: int, period: float, origin: float) -> tuple[float, float]:
+    """Slab bounds for distance tests. Along a periodic axis the end slabs are finite ([origin, cut) and
+    [cut, origin + period)): an infinite one would be within reach of every particle's periodic image."""
+    lo, hi = slab_bounds(cuts, r)
+    if period > 0.0:
+        lo, hi = max(lo, origin), min(hi, origin + period)
+    return lo, hi
+
+
 def interval_gap(a: tuple[float, float], b: tuple[float, float], period: float) -> float:
     """Distance between two intervals, the shortest over periodic images when `period` > 0."""
 
@@ -37,15 +46,12 @@ def interval_gap(a: tuple[float, float], b: tuple[float, float], period: float) 
 
 def halo_partners(cuts: np.ndarray, me: int, width: float, period: float, lo_hi: tuple[float, float]) -> list[int]:
     """Ranks whose slab lies within `width` of my slab: they may need my particles, I may need theirs. The
-    relation is symmetric, so both sides agree on who talks to whom. `lo_hi` clips the infinite end slabs
-    to the domain (with a periodic axis the end slabs are finite anyway)."""
+    relation is symmetric, so both sides agree on who talks to whom. `lo_hi` is the domain's extent along
+    the axis (its lower end is the periodic origin)."""
     R = len(cuts) + 1
-
-    def clip(b):
-        return (max(b[0], lo_hi[0]), min(b[1], lo_hi[1])) if period > 0.0 else b
-
-    mine = clip(slab_bounds(cuts, me))
-    return [r for r in range(R) if r != me and interval_gap(mine, clip(slab_bounds(cuts, r)), period) < width]
+    mine = slab_extent(cuts, me, period, lo_hi[0])
+    return [r for r in range(R)
+            if r != me and interval_gap(mine, slab_extent(cuts, r, period, lo_hi[0]), period) < width]
 
 
 def quantile_cuts(x: np.ndarray, nranks: int, weights: np.ndarray | None = None) -> np.ndarray:

@@ -210,7 +210,7 @@ class ParallelSolver(Solver):
         tot = self.buf.scratch("halo_tot", wp.int32, len(partners))
         flags = []
         for k, d in enumerate(partners):
-            lo, hi = decomp.slab_bounds(self.cuts, d)
+            lo, hi = decomp.slab_extent(self.cuts, d, self.period, self.extent[0])
             f = self.buf.scratch(f"hflag{k}", wp.int32, n)
             s = self.buf.scratch(f"hscan{k}", wp.int32, n)
             wp.launch(near_slab, n, inputs=[st.posd, self.axis, lo, hi, self.width, self.period], outputs=[f],

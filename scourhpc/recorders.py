@@ -3,7 +3,7 @@
 Sampling runs on the device (kernels/sampling.py) over the rank's particles; the host turns kernel sums into
 levels. Water level / free surface: the highest height where the SPH-interpolated fluid fraction
 sum_j V_j W (liquid + sediment) crosses 1/2 on a vertical line, linearly interpolated between samples dx/2 apart
-(a dry line reports the top of the walls below it). Bed level: the same with the sediment fraction. Pressure:
+(a dry line reports the top of the floor: the lowest wall layer it crosses). Bed level: the same with the sediment fraction. Pressure:
 Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa where no fluid is near).
 """
 
@@ -24,6 +24,21 @@ def crossing_height(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> float:
     if len(above) == 0:
         return float("nan")
     k = above[-1]
+    if k == len(f) - 1:
+        return float(z[k])
+    f0, f1 = f[k], f[k + 1]
+    return float(z[k] + (z[k + 1] - z[k]) * (f0 - level) / (f0 - f1))
+
+
+def floor_top(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> float:
+    """Top of the lowest solid layer: where f first drops below `level` going up from the first sample >= level
+    (a tank's lid above is ignored); NaN if the line meets no wall."""
+    inside = np.nonzero(f >= level)[0]
+    if len(inside) == 0:
+        return float("nan")
+    k = inside[0]
+    while k + 1 < len(f) and f[k + 1] >= level:
+        k += 1
     if k == len(f) - 1:
         return float(z[k])
     f0, f1 = f[k], f[k + 1]
@@ -72,7 +87,7 @@ class Columns:
         fluid = s[..., 0] + s[..., 1]
         surf = np.array([crossing_height(self.z, fluid[k]) for k in range(self.nl)])
         bed = np.array([crossing_height(self.z, s[k, :, 1]) for k in range(self.nl)])
-        wall = np.array([crossing_height(self.z, s[k, :, 2]) for k in range(self.nl)])
+        wall = np.array([floor_top(self.z, s[k, :, 2]) for k in range(self.nl)])
         surf = np.where(np.isnan(surf), wall, surf)
         bed = np.where(np.isnan(bed), wall, bed)
         return surf, bed

@@ -82,3 +82,14 @@ def test_bad_device_and_end_time():
     assert r.returncode == 2 and "--device tpu" in r.stderr
     r = _cli("run", "dambreak2d", "--device", "cpu", "--end-time", "-1")
     assert r.returncode == 2
+
+
+def test_levels_ignore_the_lid():
+    from scourhpc.recorders import crossing_height, floor_top
+
+    z = np.linspace(-0.1, 1.1, 121)
+    wall = ((z < 0.0) | (z > 1.0)).astype(float)  # floor below 0, lid above 1
+    assert abs(floor_top(z, wall) - 0.0) < 0.011
+    fluid = (z < 0.3).astype(float) * (z > 0.0)
+    assert abs(crossing_height(z, fluid) - 0.3) < 0.011
+    assert np.isnan(crossing_height(z, np.zeros_like(z)))

@@ -1,5 +1,9 @@
 """Everything MPI: slab decomposition, halo exchange, migration, load balancing, one device per rank.
 
+  mpiexec -n 4 scourhpc run dambreak3d --device auto        # rank r on cuda:<local rank mod GPUs>, else CPU
+
 The solver sees a rank-local particle set plus read-only halos (solver.py); the CLI enters through
-`run.run_parallel` when launched under mpiexec. Settings and the fault-injection switch: config.py.
+`run.run_parallel` when launched under mpiexec. Modules: comm (interruptible MPI waits, failure channel),
+decomp (slab geometry, cuts), kernels (the (cell, id) sort, halo and migration selection), buffers (pinned
+staging), recorders (owner-summed gauges/probes/profiles), config (environment settings, fault injection).
 """

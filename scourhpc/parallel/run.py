@@ -8,6 +8,7 @@ within ACK_TIMEOUT_S, the failing rank aborts the job itself.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 import traceback
@@ -25,7 +26,7 @@ def _err(msg: str) -> None:
     print(f"scourhpc: error: {msg}", file=sys.stderr, flush=True)
 
 
-def run_parallel(scene: Scene, args, out: Path) -> int:
+def run_parallel(scene: Scene, args: argparse.Namespace, out: Path) -> int:
     try:
         from mpi4py import MPI  # noqa: F401
     except ImportError:

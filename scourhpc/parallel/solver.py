@@ -20,6 +20,7 @@ import copy
 import math
 import sys
 import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -178,7 +179,7 @@ class ParallelSolver(Solver):
             self._cuts_dev = wp.array(self.cuts if self.cuts.size else np.zeros(1), dtype=wp.float64, device=device)
 
     @contextmanager
-    def _wall(self, name: str):
+    def _wall(self, name: str) -> Iterator[None]:
         """Wall-clock section for work that mixes host, device and MPI; on CUDA the device is drained first so
         earlier kernels are not billed here."""
         if self.buf.cuda:
@@ -227,7 +228,8 @@ class ParallelSolver(Solver):
         counts[partners] = cnt
         return counts
 
-    def _transfer(self, fields: tuple[str, ...], index: wp.array, deliver) -> None:
+    def _transfer(self, fields: tuple[str, ...], index: wp.array,
+                  deliver: Callable[[str, wp.array, int], None]) -> None:
         """Send `fields` of the particles `index` (grouped by destination per send_counts) and hand what
         arrives (grouped by source per recv_counts) to `deliver(field, device_array, n)`."""
         st, R = self.state, self.comm.size

@@ -27,7 +27,7 @@ COMPUTE = ("neighbours", "stress", "rates", "dt", "integrate")
 COLUMNS = ("compute", "halo_pack", "halo_transfer", "halo_unpack", "migrate", "balance", "allreduce")
 
 
-def worker(a) -> None:
+def worker(a: argparse.Namespace) -> None:
     import numpy as np
     import warp as wp
 

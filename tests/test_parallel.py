@@ -132,20 +132,29 @@ def dambreak_runs(tmp_path_factory) -> dict[int, Path]:
     if not _mpi_ready():
         pytest.skip("needs mpi4py and an mpiexec")
     base = tmp_path_factory.mktemp("dambreak")
-    runs = {}
+    runs: dict = {}
     for n in (1, 2, 3):
         out = base / f"n{n}"
         r = mpirun(n, out, DAMBREAK)
         assert r.returncode == 0, r.stdout + r.stderr
         runs[n] = out
+    # the other halo mode: deep halos always work; 2h exchange halos only for the passes that mode knows
+    if run_json(runs[3])["decomposition"]["halo_mode"] == "exchange":
+        out = base / "n3deep"
+        r = mpirun(3, out, DAMBREAK, {"SCOURHPC_HALO_MODE": "deep"})
+        assert r.returncode == 0, r.stdout + r.stderr
+        runs["3deep"] = out
     return runs
 
 
 @mpi
 @pytest.mark.mpi
-@pytest.mark.parametrize("n", [2, 3])
+@pytest.mark.parametrize("n", [2, 3, "3deep"])
 def test_dambreak_matches_one_rank(dambreak_runs, n):
+    if n not in dambreak_runs:
+        pytest.skip("the plan has passes the exchange mode does not know: the 3-rank run was deep already")
     ref, run = dambreak_runs[1], dambreak_runs[n]
+    n = 3 if n == "3deep" else n
     i1, i = run_json(ref), run_json(run)
     assert i["status"] == "completed" and i["ranks"] == n and len(i["devices"]) == n
     assert i["steps"] == i1["steps"] >= 190
@@ -157,6 +166,7 @@ def test_dambreak_matches_one_rank(dambreak_runs, n):
         assert v <= TOL, (k, v)
     d = i["decomposition"]
     assert d["axis"] == "x" and len(d["cuts_final"]) == n - 1
+    assert d["halo_width"] == pytest.approx((2.0 * d["halo_depth"] + 0.25) * i["h"])
     assert sum(d["particles_per_rank_final"]) == sum(i["particles"].values())
     assert all(h > 0 for h in d["halo_particles_per_rank"])
     for k in ("halo_pack", "halo_transfer", "halo_unpack", "migrate", "rates", "stress", "neighbours"):
@@ -245,7 +255,9 @@ def test_periodic_seam(tmp_path):
         assert dev[k] <= TOL, (k, dev[k])
     halo = run_json(tmp_path / "n3")["decomposition"]["halo_particles_per_rank"]
     print(f"\nseam: mean halo particles per rank {halo}")
-    assert max(halo) < 40  # about 3 columns of 10 per face crossing; whole partner slabs would be ~130
+    # the ranks at the seam see it like any other face: infinite end slabs made their halos whole partner
+    # slabs, over 10 times the middle rank's
+    assert max(halo[0], halo[2]) < 2 * halo[1] + 20
 
 
 @mpi

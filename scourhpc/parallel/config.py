@@ -6,6 +6,11 @@ environment, with a dataclass for programmatic use:
   SCOURHPC_BALANCE_EVERY  N                   move the cuts every N steps (0 = never; default 100)
   SCOURHPC_BALANCE_BY     count | time        weigh particles equally, or by their rank's measured time
   SCOURHPC_HALO_SKIN      s                   halo width is 2h + s*h (default s = 0.25, see halo_width)
+  SCOURHPC_HALO_MODE      auto | exchange | deep
+                          exchange: 2h halos, refreshed between the stress and rates passes (the known pipeline);
+                          deep: halos k * 2h deep for the k neighbour passes of an evaluation, computed locally,
+                          no exchange inside an evaluation; auto: exchange where the plan's passes are the known
+                          ones, deep as soon as the plan has another pass (whose outputs we know nothing of)
 
 Fault injection for the failure tests (never set in production):
   SCOURHPC_FAULT_RANK=r, SCOURHPC_FAULT_STEP=k   rank r raises RuntimeError at the start of step k
@@ -26,6 +31,7 @@ class ParallelConfig:
     balance_every: int = 100
     balance_by: str = "count"
     halo_skin: float = 0.25  # in units of h
+    halo_mode: str = "auto"
     fault_rank: int | None = None
     fault_step: int | None = None
 
@@ -54,6 +60,9 @@ class ParallelConfig:
                 raise SceneError("SCOURHPC_HALO_SKIN: expected a number (in units of h)") from None
             if not c.halo_skin >= 0.0:
                 raise SceneError("SCOURHPC_HALO_SKIN: must be >= 0")
+        c.halo_mode = e.get("SCOURHPC_HALO_MODE", c.halo_mode).strip().lower()
+        if c.halo_mode not in ("auto", "exchange", "deep"):
+            raise SceneError(f"SCOURHPC_HALO_MODE={c.halo_mode}: use auto, exchange or deep")
         if e.get("SCOURHPC_FAULT_RANK") is not None and e.get("SCOURHPC_FAULT_RANK") != "":
             c.fault_rank = _int(e, "SCOURHPC_FAULT_RANK", 0)
             c.fault_step = _int(e, "SCOURHPC_FAULT_STEP", 0)
@@ -67,11 +76,12 @@ class ParallelConfig:
         ext = [scene.domain_max[a] - scene.domain_min[a] for a in range(scene.dim - 1)]
         return int(max(range(len(ext)), key=lambda a: ext[a]))
 
-    def halo_width(self, scene: Scene) -> float:
-        """2h (the kernel support) plus a skin: halos are chosen at the start of a step and reused at the
-        half step, so the skin must cover the relative motion of a pair over a step (u_max dt, checked by the
-        monitor); WCSPH keeps u_max dt <= Co h / 10, far below 0.25 h."""
-        return (2.0 + self.halo_skin) * scene.h
+    def halo_width(self, scene: Scene, depth: int = 1) -> float:
+        """depth x 2h (the kernel support, once per chained neighbour pass computed on the halo) plus a skin:
+        halos are chosen at the start of a step and reused at the half step, so the skin must cover the
+        relative motion of a pair over a step (u_max dt, checked by the monitor); WCSPH keeps u_max dt <=
+        Co h / 10, far below 0.25 h."""
+        return (2.0 * depth + self.halo_skin) * scene.h
 
 
 def _int(e, key: str, default: int) -> int:

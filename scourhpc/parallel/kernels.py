@@ -12,7 +12,6 @@ from typing import Any
 
 import warp as wp
 
-from scourhpc.kernels.interactions import PhaseRow
 from scourhpc.kernels.neighbours import Grid, cell_coord, cell_id
 
 
@@ -118,15 +117,15 @@ def scatter(src: wp.array(dtype=Any), idx: wp.array(dtype=wp.int32), dst: wp.arr
 
 
 @wp.kernel
-def max_force_owned(acc: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow),
-                    ghost: wp.array(dtype=wp.int32), n: int, nthreads: int, out: wp.array(dtype=float)):
-    """The time-step force maximum over owned particles only: halo accelerations are incomplete."""
-    t = wp.tid()
-    m = float(0.0)
-    i = t
-    while i < n:
-        if ghost[i] == 0:
-            a = acc[i] * rows[phase[i]].mobile
-            m = wp.max(m, wp.dot(a, a))
-        i += nthreads
-    wp.atomic_max(out, 0, m)
+def zero_ghost_vec3(ghost: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3)):
+    """Halo accelerations are incomplete: zero them before the serial dt reduction reads them."""
+    i = wp.tid()
+    if ghost[i] != 0:
+        x[i] = wp.vec3()
+
+
+@wp.kernel
+def zero_ghost_float(ghost: wp.array(dtype=wp.int32), x: wp.array(dtype=float)):
+    i = wp.tid()
+    if ghost[i] != 0:
+        x[i] = 0.0

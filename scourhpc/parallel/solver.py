@@ -3,11 +3,21 @@
 Layout: between steps a rank holds only the particles it owns, at [0, n_own) of the State arrays ("compact").
 `neighbours()` appends read-only halo copies of the partners' particles within `halo_width` of this slab, then
 sorts owned + halo together by (cell, id); a `ghost` flag, permuted with the particles, tells them apart
-("expanded"). Halo contents are refreshed before each evaluation that reads them:
+("expanded"). The serial step runs unchanged on top of a few overrides, so new kernel arguments in solver.py
+need no copy here:
 
-  neighbours: halo build (pos, vel, phase, id)      stress -> halo tau (tau_a, tau_b) -> rates
-  dt = allreduce MIN via MAX of the owned force      predictor -> halo refresh (pos, vel) -> stress/tau/rates
-  corrector -> migration (owners by coordinate; halos dropped) -> every N steps: rebalance (new cuts + migration)
+  neighbours()  halo build (every State field but posd) + (cell, id) sort
+  rates()       halo refresh (the same fields) when a predictor ran since the last evaluation, then the serial
+                rates(). Halo values that a pass computes and a later pass reads from neighbours (tau, yield
+                flags, ...) are made exact in one of two ways (config.py, SCOURHPC_HALO_MODE):
+                  exchange  2h halos; the stress outputs are copied from their owners between the stress and
+                            rates passes (a timer hook: the one point between those launches)
+                  deep      halos k x 2h deep for the k neighbour passes of an evaluation: each pass eats 2h of
+                            exactness, so the halo values the slab's particles read are exact without any
+                            exchange inside the evaluation (chosen automatically for passes we do not know)
+  compute_dt()  halo accelerations zeroed, the serial dt, then the global MIN over ranks
+  step()        the serial step, then migration (owners by coordinate; halos dropped) and every N steps a
+                rebalance (new cuts + migration)
 
 Halos are integrated with the rest (cheaper than masking every kernel) but never read afterwards: they are
 overwritten by the refresh and dropped at migration. Halo particle order is fixed for the step, so refreshes
@@ -16,7 +26,6 @@ send the same particles and the receiver scatters them into the slots the sort g
 
 from __future__ import annotations
 
-import copy
 import math
 import sys
 import time
@@ -29,9 +38,7 @@ import warp as wp
 
 from scourhpc.build import Particles, build_particles
 from scourhpc.io import Progress, RunInfo, versions, write_snapshot
-from scourhpc.kernels.integrate import corrector, predictor
 from scourhpc.kernels.neighbours import CellList, gather
-from scourhpc.kernels.reduce import REDUCE_THREADS
 from scourhpc.model import State
 from scourhpc.parallel import decomp
 from scourhpc.parallel.buffers import Buffers
@@ -42,19 +49,22 @@ from scourhpc.parallel.kernels import (
     compact_index,
     flag_total,
     invert,
-    max_force_owned,
     near_slab,
     scatter,
     sort_keys,
     starts_from_keys,
+    zero_ghost_float,
+    zero_ghost_vec3,
 )
 from scourhpc.phases import build_table
 from scourhpc.plan import plan_flags
-from scourhpc.scene import AXES, Scene
-from scourhpc.solver import Solver, Unstable
+from scourhpc.scene import AXES, Scene, SceneError
+from scourhpc.solver import PassTimer, Solver, Unstable
 
-REFRESH_FIELDS = ("pos", "vel")  # what the predictor changes and the passes read
-TAU_FIELDS = ("tau_a", "tau_b")
+KNOWN_PASSES = {"stress", "rates"}  # the pipeline whose halo refresh points the exchange mode knows
+# stress-pass outputs that a later pass may read from neighbours (absent effects have 1-element placeholders)
+POST_STRESS_FIELDS = ("tau_a", "tau_b", "yielded", "conc")
+DT_LIMITS = ("force", "sound", "viscous", "output time")
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
 TAG_BASE = 100
 
@@ -117,6 +127,21 @@ class SlabCellList(CellList):
         return self.order
 
 
+class HookedTimer(PassTimer):
+    """PassTimer that runs a callback when a named pass is about to start: the only point between the serial
+    rates()'s stress and rates launches where the halo exchange can go without copying those launches."""
+
+    def __init__(self, device: str):
+        super().__init__(device)
+        self.before: dict[str, Callable[[], None]] = {}
+
+    def __call__(self, name: str):
+        hook = self.before.get(name)
+        if hook is not None:
+            hook()
+        return super().__call__(name)
+
+
 def _subset(p: Particles, mask: np.ndarray) -> Particles:
     return Particles(position=p.position[mask], velocity=p.velocity[mask], density=p.density[mask],
                      phase=p.phase[mask], id=p.id[mask])
@@ -144,16 +169,17 @@ class ParallelSolver(Solver):
         self._set_cuts(self.cuts)  # again, now that the device is known
         self.period = float(self.model.grid.period_x) if self.axis == 0 else 0.0
         self.extent = (float(scene.domain_min[self.axis]), float(scene.domain_max[self.axis]))
-        self.width = self.cfg.halo_width(scene)
+        self.halo_mode, self.halo_depth = self._halo_plan()
+        self.width = self.cfg.halo_width(scene, self.halo_depth)
+        self.skin = self.cfg.halo_skin * scene.h
         self.state = ParallelState(self.model, self.particles, capacity=int(1.3 * self.particles.n) + 64)
         id_bits = max(1, int(particles.id.max()).bit_length()) if particles.n else 1
         self.cells = SlabCellList(self.state.capacity, self.model.grid_shape, device, id_bits)
         self.buf = Buffers(device)
-        # run the stress pass here, so the tau exchange fits between it and the serial rates(); a copy, since
-        # make_passes() caches one Passes object per plan for every Model
-        self._stress = self.model.passes.stress
-        self.model.passes = copy.copy(self.model.passes)
-        self.model.passes.stress = None
+        self.timer = HookedTimer(device)
+        if self.halo_mode == "exchange" and self.model.passes.stress is not None:
+            self.timer.before["rates"] = self._after_stress
+        self._stale = False  # a predictor ran since the halos were last filled
         self.global_counts = {name: int(np.sum(particles.phase == k)) for k, name in enumerate(self.model.table.names)}
         self.n_global = int(particles.n)
         self._expanded = False
@@ -166,6 +192,20 @@ class ParallelSolver(Solver):
         self._compute_mark = 0.0
         self.initial_imbalance = decomp.imbalance(np.bincount(decomp.owners(x, self.cuts), minlength=R))
         self.overlap = {"migrate_compact_s": 0.0, "migrate_wait_s": 0.0}
+
+    def _halo_plan(self) -> tuple[str, int]:
+        """(mode, depth): every non-empty kernel of the plan's Passes is a neighbour pass of one evaluation.
+        The exchange mode knows where to refresh halos between the stress and rates passes only; with any
+        other pass, halos are made deep enough to compute every pass's halo values locally and exactly."""
+        present = sorted(k for k, v in vars(self.model.passes).items() if v is not None)
+        mode = self.cfg.halo_mode
+        if mode == "auto":
+            mode = "exchange" if set(present) <= KNOWN_PASSES else "deep"
+        elif mode == "exchange" and not set(present) <= KNOWN_PASSES:
+            raise SceneError(f"SCOURHPC_HALO_MODE=exchange: the plan has passes "
+                             f"{sorted(set(present) - KNOWN_PASSES)} whose halo outputs the exchange mode does "
+                             "not know; use deep or auto")
+        return mode, (1 if mode == "exchange" else len(present))
 
     # ------------------------------------------------------------------------------------------- helpers
     @property
@@ -282,6 +322,7 @@ class ParallelSolver(Solver):
         nr = int(self.recv_counts.sum())
         st.reserve(n_own + nr)
         self._transfer(tuple(f for f in st.FIELDS if f not in ("posd", "ghost")), self._send_idx, self._append)
+        self._stale = False
         if nr:
             st.ghost[n_own : n_own + nr].fill_(1)
         st.n = n_own + nr
@@ -304,53 +345,46 @@ class ParallelSolver(Solver):
         self._expanded = True
 
     # ------------------------------------------------------------------------------------- evaluations
+    def _after_stress(self) -> None:
+        """Halo copies of what the stress pass wrote: the rates pass reads tau (and yield flags) of neighbours,
+        and halo values computed here would miss the neighbours beyond the halo."""
+        st = self.state
+        fields = tuple(f for f in POST_STRESS_FIELDS
+                       if isinstance(getattr(st, f, None), wp.array) and getattr(st, f).shape[0] == st.capacity)
+        self._transfer(fields, self._send_sorted, self._scatter)
+
     def rates(self) -> None:
-        """The stress pass, the halo tau exchange (the rates pass reads tau of neighbours, so halo tau must be
-        the owners' complete values), then the serial rates() with the stress pass taken out of its plan."""
-        m, st, c = self.model, self.state, self.cells
-        if self._stress is not None:
-            with self.timer("stress"):
-                wp.launch(self._stress, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                      m.jtab], outputs=[st.tau_a, st.tau_b], device=self.device)
-            self._transfer(TAU_FIELDS, self._send_sorted, self._scatter)
+        if self._stale:  # the corrector evaluation: halos must carry the owners' half-step state
+            st = self.state
+            self._transfer(tuple(f for f in st.FIELDS if f not in ("posd", "ghost")), self._send_sorted,
+                           self._scatter)
         super().rates()
+        self._stale = True  # the serial step integrates after every evaluation
 
     def compute_dt(self, t_cap: float = math.inf) -> float:
-        m, st = self.model, self.state
-        with self.timer("dt"):
-            self._fmax.zero_()
-            nt = min(st.n, REDUCE_THREADS)
-            if nt:
-                wp.launch(max_force_owned, nt, inputs=[st.acc, st.phase, m.rows, st.ghost, st.n, nt],
-                          outputs=[self._fmax], device=self.device)
-            f2 = float(self._fmax.numpy()[0])
-        self.timer.resolve()
+        """The serial dt with halo accelerations (and viscosities) zeroed, then the MIN over ranks. Every limit
+        falls with the maximum it is computed from, so the min of the ranks' dt is the dt of the global maxima,
+        the 1-rank value bit for bit."""
+        st = self.state
+        if self._expanded and int(self.recv_counts.sum()):
+            wp.launch(zero_ghost_vec3, st.n, inputs=[st.ghost], outputs=[st.acc], device=self.device)
+            nu = getattr(st, "nu_dt", None)
+            if isinstance(nu, wp.array) and nu.shape[0] == st.capacity:
+                wp.launch(zero_ghost_float, st.n, inputs=[st.ghost], outputs=[nu], device=self.device)
+        dt = super().compute_dt(t_cap)
+        code = DT_LIMITS.index(self.dt_limit) if self.dt_limit in DT_LIMITS else len(DT_LIMITS)
         with self._wall("allreduce"):
-            f2 = float(self.comm.allreduce(f2, "max")[0])  # the global dt is the MIN of the local limits
-        lim = m.dt_limits(math.sqrt(f2))
-        self.dt_limit = min(lim, key=lim.get)
-        dt = lim[self.dt_limit]
-        if t_cap < dt:
-            dt, self.dt_limit = t_cap, "output time"
-        return dt
+            both = self.comm.allgather([dt, code])  # (dt, limit) of every rank: one collective for both
+        k = int(np.argmin(both[:, 0]))
+        c = int(both[k, 1])
+        self.dt_limit = DT_LIMITS[c] if c < len(DT_LIMITS) else "other"
+        return float(both[k, 0])
 
     def step(self, t_cap: float = math.inf) -> float:
+        """The serial step on owned + halo particles, then migration and, every N steps, a rebalance."""
         self._fault()
-        m, st = self.model, self.state
-        self.neighbours()
-        self.rates()
-        dt = self.compute_dt(t_cap)
-        args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, dt, wp.vec3d(*m.origin),
-                m.grid.period_x, st.posd0, st.velrho0]
-        with self.timer("integrate"):
-            wp.launch(predictor, st.n, inputs=args, device=self.device)
-        self._transfer(REFRESH_FIELDS, self._send_sorted, self._scatter)  # halos at the half step
-        self.rates()
-        with self.timer("integrate"):
-            wp.launch(corrector, st.n, inputs=args, device=self.device)
-        self.time += dt
-        self.step_count += 1
-        self.dt = dt
+        dt = super().step(t_cap)
+        self._stale = False
         self.migrate()
         every = self.cfg.balance_every
         if every and self.comm.size > 1 and self.step_count % every == 0:
@@ -501,11 +535,11 @@ class ParallelSolver(Solver):
 
     def check_stable(self) -> dict[str, float]:
         d = self.diagnostics()
-        if d["max_speed"] * self.dt > self.width - 2.0 * self.scene.h:
+        if d["max_speed"] * self.dt > self.skin:
             # the halo skin no longer covers a step's relative motion: neighbours near slab faces may be missed
             if self.skin_warnings == 0 and self.root:
                 print(f"scourhpc: warning: u_max dt = {d['max_speed'] * self.dt:.3g} m exceeds the halo skin "
-                      f"{self.width - 2 * self.scene.h:.3g} m; raise SCOURHPC_HALO_SKIN", file=sys.stderr)
+                      f"{self.skin:.3g} m; raise SCOURHPC_HALO_SKIN", file=sys.stderr)
             self.skin_warnings += 1
         if d["non_finite"] > 0:
             h = self.state.host()  # compact after diagnostics(): owned particles only
@@ -565,7 +599,8 @@ class ParallelSolver(Solver):
                                                                                        self.model.table.c0.tolist())),
             "status": "running", "end_time": end,
             "decomposition": {"axis": AXES[self.axis], "init": self.cfg.init, "cuts_initial": self.cuts.tolist(),
-                              "halo_width": self.width, "balance_every": self.cfg.balance_every,
+                              "halo_width": self.width, "halo_mode": self.halo_mode,
+                              "halo_depth": self.halo_depth, "balance_every": self.cfg.balance_every,
                               "balance_by": self.cfg.balance_by, "particles_per_rank_initial": counts0,
                               "imbalance_initial": self.initial_imbalance}})
         self.info = info

@@ -23,6 +23,7 @@ class Particles:
     density: np.ndarray  # (N,)
     phase: np.ndarray  # (N,) int32 index into the phase table (walls last)
     id: np.ndarray  # (N,) int32
+    mirror: np.ndarray | None = None  # (N, dim) wall particle -> its mirror point in the fluid (0 for fluid)
 
     @property
     def n(self) -> int:
@@ -68,34 +69,62 @@ def wall_indices(scene: Scene, w) -> np.ndarray:
     return idx[~inner]
 
 
+def mirror_offsets(scene: Scene, w, p: np.ndarray) -> np.ndarray:
+    """Offset from each wall particle to its mirror image across the wall surface (2 d n), for the no-slip
+    extrapolation of the viscous stress: tank walls mirror across every face they lie beyond (corners across
+    both), solid boxes across their nearest face."""
+    dim = scene.dim
+    off = np.zeros_like(p)
+    if w.type == "tank":
+        for a in range(dim):
+            if f"{AXES[a]}-" in w.sides:
+                d = np.maximum(w.min[a] - p[:, a], 0.0)
+                off[:, a] += 2 * d
+            if f"{AXES[a]}+" in w.sides:
+                d = np.maximum(p[:, a] - w.max[a], 0.0)
+                off[:, a] -= 2 * d
+        return off
+    lo, hi = np.asarray(w.min), np.asarray(w.max)
+    dist = np.concatenate([p - lo, hi - p], axis=1)  # distance to each face: (x-, y-, .., x+, y+, ..)
+    k = np.argmin(dist, axis=1)
+    rows = np.arange(len(p))
+    axis = k % dim
+    sign = np.where(k < dim, -1.0, 1.0)  # outward normal of the nearest face
+    off[rows, axis] = 2 * dist[rows, k] * sign
+    return off
+
+
 def build_particles(scene: Scene, table) -> Particles:
     """Lattice particles with hydrostatic (fluid) and matching wall densities. `table` is a PhaseTable."""
     dim, dx, vert = scene.dim, scene.dx, scene.vertical
     g = abs(scene.gravity[vert])
-    idx, vel, phase = [], [], []
+    idx, vel, phase, mir = [], [], [], []
     for b in scene.fluid:
         i = block_indices(scene, b)
         idx.append(i)
         vel.append(np.tile(np.asarray(b.velocity, float), (len(i), 1)))
         phase.append(np.full(len(i), scene.phase(b.phase).index, np.int32))
+        mir.append(np.zeros((len(i), dim)))
     for w in scene.walls:
         i = wall_indices(scene, w)
         idx.append(i)
         vel.append(np.zeros((len(i), dim)))
         phase.append(np.full(len(i), table.wall_index, np.int32))
+        mir.append(mirror_offsets(scene, w, (i + 0.5) * dx))
     lattice = np.concatenate(idx) if idx else np.zeros((0, dim), np.int64)
     velocity = np.concatenate(vel) if vel else np.zeros((0, dim))
     ph = np.concatenate(phase).astype(np.int32) if phase else np.zeros(0, np.int32)
     # a node claimed twice keeps its first owner (fluid before walls, earlier objects first)
     _, first = np.unique(lattice, axis=0, return_index=True)
     keep = np.sort(first)
-    lattice, velocity, ph = lattice[keep], velocity[keep], ph[keep]
+    mirror = np.concatenate(mir) if mir else np.zeros((0, dim))
+    lattice, velocity, ph, mirror = lattice[keep], velocity[keep], ph[keep], mirror[keep]
     n_fluid = int(np.sum(ph != table.wall_index))
     pressure = initial_pressure(lattice, ph, n_fluid, table.rho0[ph], g, dx, vert,
                                 wall_layers=max([wall_layers(scene, w) for w in scene.walls] or [0]))
     density = table.density_from_pressure(pressure, ph)
     return Particles(position=(lattice + 0.5) * dx, velocity=velocity, density=density, phase=ph,
-                     id=np.arange(len(ph), dtype=np.int32))
+                     id=np.arange(len(ph), dtype=np.int32), mirror=mirror)
 
 
 def initial_pressure(lattice: np.ndarray, phase: np.ndarray, n_fluid: int, rho0: np.ndarray, g: float,

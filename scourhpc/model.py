@@ -37,6 +37,7 @@ class Model:
         sim.alpha = ph.artificial_alpha
         g = list(scene.gravity) + [0.0] * (3 - scene.dim)
         sim.gravity = wp.vec3(*g)
+        sim.cs_delta2 = (ph.les_cs * scene.dx) ** 2
         self.sim = sim
         self.grid, self.grid_shape, self.origin = make_grid(scene)
         t = self.table
@@ -46,22 +47,29 @@ class Model:
             r.rho0, r.b, r.gamma, r.c0 = t.rho0[k], t.B[k], t.gamma[k], t.c0[k]
             r.mass, r.mu, r.mobile, r.rho_min, r.delta = t.mass[k], t.mu[k], t.mobile[k], t.rho_min[k], t.delta[k]
             r.kind = int(t.kind[k])
+            r.sed, r.alpha_dp, r.kappa_dp, r.hbp_m, r.hbp_n = t.sed[k], t.alpha_dp[k], t.kappa_dp[k], t.hbp_m[k], t.hbp_n[k]
+            r.b_pore, r.gamma_pore, r.darcy, r.c_threshold = t.b_pore[k], t.gamma_pore[k], t.darcy[k], t.c_threshold[k]
+            r.mu_liquid, r.les = t.mu_liquid[k], t.les[k]
             rows.append(r)
         self.rows = wp.array(rows, dtype=PhaseRow, device=device)
-        self.jtab = wp.array(np.stack([t.mass, t.c0], axis=1).astype(np.float32), dtype=wp.vec2, device=device)
+        jt = np.stack([t.mass, t.c0, t.sed, (t.kind == 2).astype(float)], axis=1).astype(np.float32)
+        self.jtab = wp.array(jt, dtype=wp.vec4, device=device)
         # time-step limits of eq. 3.9 that do not depend on the flow
         self.c_max = float(np.max(t.c0))
         nu = t.mu / t.rho0 if self.plan.laminar else np.zeros(t.n)
         self.nu_max = float(np.max(nu[t.kind < 2])) if np.any(t.kind < 2) else 0.0
 
-    def dt_limits(self, f_max: float) -> dict[str, float]:
-        """The three limits of eq. 3.9: force, sound speed (Co = scene.courant), viscous (scene.viscous_number)."""
+    def dt_limits(self, f_max: float, nu_max: float | None = None) -> dict[str, float]:
+        """The three limits of eq. 3.9: force, sound speed (Co = scene.courant), viscous (scene.viscous_number).
+        `nu_max` is the largest apparent kinematic viscosity of the particles that move (the stress pass measures
+        it: unyielded sediment and walls have du/dt = 0 and cannot go unstable by viscous diffusion)."""
         s = self.scene
         h = s.h
+        nu = self.nu_max if nu_max is None else nu_max
         lim = {"force": s.courant * math.sqrt(h / f_max) if f_max > 0 else math.inf,
                "sound": s.courant * h / self.c_max}
-        if self.nu_max > 0:
-            lim["viscous"] = s.viscous_number * h * h / self.nu_max
+        if nu > 0:
+            lim["viscous"] = s.viscous_number * h * h / nu
         return lim
 
 
@@ -100,7 +108,7 @@ class State:
     """Rank-local particle arrays on the device (SoA). Working arrays pack what the interaction loops read
     together: pos = (x, y, z relative to the grid origin, rho), vel = (u, v, w, p)."""
 
-    FIELDS = ("posd", "pos", "vel", "phase", "id")
+    FIELDS = ("posd", "pos", "vel", "phase", "id", "yielded", "mirror")
 
     def __init__(self, model: Model, particles: Particles, capacity: int | None = None):
         self.model = model
@@ -116,12 +124,22 @@ class State:
         mk = lambda dt: wp.zeros(cap, dtype=dt, device=d)  # noqa: E731
         self.posd, self.pos, self.vel = mk(wp.vec3d), mk(wp.vec4), mk(wp.vec4)
         self.phase, self.id = mk(wp.int32), mk(wp.int32)
-        self.spare = {f: mk(getattr(self, f).dtype) for f in self.FIELDS}
+        self.mirror = mk(wp.vec3)
         self.posd0, self.velrho0 = mk(wp.vec3d), mk(wp.vec4)
         self.acc, self.drho = mk(wp.vec3), mk(float)
         lam = self.model.plan.laminar
-        self.tau_a = mk(wp.vec3) if lam else wp.zeros(1, dtype=wp.vec3, device=d)
-        self.tau_b = mk(wp.vec3) if lam else wp.zeros(1, dtype=wp.vec3, device=d)
+        one = lambda dt: wp.zeros(1, dtype=dt, device=d)  # noqa: E731 - placeholder for an absent effect's field
+        self.tau_a = mk(wp.vec3) if lam else one(wp.vec3)
+        self.tau_b = mk(wp.vec3) if lam else one(wp.vec3)
+        self.nu_dt = mk(float) if lam else one(float)
+        self.uvisc = mk(wp.vec3) if lam else one(wp.vec3)
+        self.mu_eff = mk(float) if lam else one(float)
+        # yielded flag (1 = moves); double-buffered: the stress pass reads neighbours' old flags (eq. 3.40)
+        self.yielded = wp.full(cap, 1.0, dtype=float, device=d)
+        self.yield_next = wp.full(cap, 1.0, dtype=float, device=d)
+        self.conc = mk(float) if self.model.plan.suspension else one(float)
+
+        self.spare = {f: mk(getattr(self, f).dtype) for f in self.FIELDS}
 
     def load(self, p: Particles) -> None:
         m = self.model
@@ -138,6 +156,10 @@ class State:
         self.vel.assign(np.pad(np.c_[u, pres].astype(np.float32), ((0, self.capacity - n), (0, 0))))
         self.phase.assign(np.pad(p.phase.astype(np.int32), (0, self.capacity - n)))
         self.id.assign(np.pad(p.id.astype(np.int32), (0, self.capacity - n)))
+        mir = np.zeros((self.capacity, 3), np.float32)
+        if p.mirror is not None:
+            mir[:n, :dim] = p.mirror
+        self.mirror.assign(mir)
         self.n = n
 
     def permute(self, order: wp.array) -> None:
@@ -153,11 +175,17 @@ class State:
         n, dim = self.n, self.model.scene.dim
         pos = self.pos.numpy()[:n]
         vel = self.vel.numpy()[:n]
-        return {
+        out = {
             "position": self.posd.numpy()[:n, :dim],
             "velocity": vel[:, :dim].astype(np.float64),
             "density": pos[:, 3].astype(np.float64),
             "pressure": vel[:, 3].astype(np.float64),
             "phase": self.phase.numpy()[:n],
             "id": self.id.numpy()[:n],
+            "wall_mirror": self.mirror.numpy()[:n, :dim].astype(np.float64),
         }
+        if self.model.plan.yield_dp:
+            out["yielded"] = self.yielded.numpy()[:n] > 0.5
+        if self.model.plan.suspension:
+            out["concentration"] = self.conc.numpy()[:n].astype(np.float64)
+        return out

@@ -9,6 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from scourhpc.effects import eos
+from scourhpc.effects.seepage import darcy_k, permeability_from_d50
+from scourhpc.effects.suspension import check_vand_threshold
+from scourhpc.effects.yield_dp import dp_alpha_kappa
 from scourhpc.scene import Scene
 
 KIND_CODE = {"liquid": 0, "sediment": 1, "wall": 2}
@@ -41,6 +44,18 @@ class PhaseTable:
     rho_min: np.ndarray  # walls never drop below rho0 (DBC particles must not attract fluid)
     delta: np.ndarray  # 1 where delta-SPH applies (fluid phases), 0 for walls
     wall_index: int
+    # sediment (section 3.4); zeros for the other rows
+    sed: np.ndarray = None  # 1 for sediment rows: selects the sediment constitutive law, no branch
+    alpha_dp: np.ndarray = None  # eq. 3.29 (or 0 with a constant yield stress)
+    kappa_dp: np.ndarray = None  # eq. 3.29 (or the constant yield stress)
+    hbp_m: np.ndarray = None
+    hbp_n: np.ndarray = None
+    b_pore: np.ndarray = None  # B of the water, eq. 3.34
+    gamma_pore: np.ndarray = None
+    darcy: np.ndarray = None  # K, eq. 3.37
+    c_threshold: np.ndarray = None  # eq. 3.42 validity limit
+    mu_liquid: np.ndarray = None  # the liquid viscosity that Vand's law multiplies (eq. 3.41)
+    les: np.ndarray = None  # 1 for liquid rows (LES applies to the liquid, section 3.3.1)
 
     @property
     def n(self) -> int:
@@ -66,7 +81,32 @@ def build_table(scene: Scene) -> PhaseTable:
     names = [r[0] for r in rows]
     col = lambda k: np.array([r[k] for r in rows], dtype=np.float64)  # noqa: E731
     rho0, c0, gamma = col(2), col(3), col(4)
-    return PhaseTable(
+    n = len(rows)
+    t = PhaseTable(
         names=names, kind=np.array([r[1] for r in rows], np.int32), rho0=rho0, c0=c0, gamma=gamma,
         B=eos.tait_b(rho0, c0, gamma), mass=rho0 * scene.dx**scene.dim, mu=col(5), mobile=col(6),
-        rho_min=col(7), delta=col(8), wall_index=len(rows) - 1)
+        rho_min=col(7), delta=col(8), wall_index=n - 1)
+    z = lambda: np.zeros(n)  # noqa: E731
+    t.sed, t.alpha_dp, t.kappa_dp, t.hbp_m, t.hbp_n = z(), z(), z(), z(), np.ones(n)
+    t.b_pore, t.gamma_pore, t.darcy, t.c_threshold, t.mu_liquid = z(), np.full(n, 7.0), z(), np.full(n, 0.3), z()
+    t.les = (t.kind == 0).astype(np.float64)
+    liquid = next((p for p in scene.phases if p.kind == "liquid"), None)
+    g = float(np.sqrt(sum(x * x for x in scene.gravity)))
+    for p in scene.phases:
+        if p.kind != "sediment":
+            continue
+        k = p.index
+        t.sed[k] = 1.0
+        if p.yield_stress is not None:
+            t.alpha_dp[k], t.kappa_dp[k] = 0.0, p.yield_stress
+        else:
+            t.alpha_dp[k], t.kappa_dp[k] = dp_alpha_kappa(p.friction_angle, p.cohesion)
+        t.hbp_m[k], t.hbp_n[k] = p.hbp_m, p.hbp_n
+        t.c_threshold[k] = check_vand_threshold(p.suspension_threshold)
+        if liquid is not None:
+            w = liquid.index
+            t.b_pore[k], t.gamma_pore[k], t.mu_liquid[k] = t.B[w], t.gamma[w], t.mu[w]
+            if scene.physics.sediment.get("seepage") and g > 0:
+                kc = p.permeability or permeability_from_d50(p.d50, p.porosity, liquid.rho0, g, liquid.viscosity)
+                t.darcy[k] = darcy_k(p.porosity, liquid.rho0, g, kc)
+    return t

@@ -20,6 +20,13 @@ class Plan:
     delta_hydrostatic: bool  # Fourtakas et al. (2019) hydrostatic correction of the delta-SPH term
     gravity: bool
     periodic_x: bool
+    les: bool = False  # Smagorinsky, eq. 3.14
+    sediment: bool = False  # a sediment phase with its constitutive law (HBP, eq. 3.35, or Newtonian)
+    yield_dp: bool = False  # Drucker-Prager yield, eqs. 3.28-3.30 (unyielded: du/dt = 0)
+    pore_pressure: bool = False  # eqs. 3.31-3.34
+    rheology: bool = False  # HBP, eq. 3.35
+    seepage: bool = False  # eqs. 3.36-3.39
+    suspension: bool = False  # eqs. 3.40-3.42
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -64,7 +71,23 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
     if periodic:
         effects.append(Effect("periodic_x", "-", "declared domain.periodic = [\"x\"]",
                               {"length": scene.domain_max[0] - scene.domain_min[0]}))
-    plan = Plan(dim=scene.dim, laminar=laminar, artificial=artificial, delta_sph=delta,
+    sed = scene.has_sediment
+    sf = ph.sediment
+    names = ", ".join(p.name for p in scene.phases if p.kind == "sediment")
+    for key, module, what in (("yield", "yield_dp", "Drucker-Prager yield, eqs. 3.28-3.30"),
+                              ("pore_pressure", "pore_pressure", "skeleton and pore pressure, eqs. 3.31-3.34"),
+                              ("rheology", "rheology", "Herschel-Bulkley-Papanastasiou, eq. 3.35"),
+                              ("seepage", "seepage", "Darcy seepage at the yield surface, eqs. 3.36-3.39"),
+                              ("suspension", "suspension", "Vand suspension viscosity, eqs. 3.40-3.42")):
+        if sf.get(key):
+            declared = key in (scene.raw.get("physics") or {})
+            why = "declared" if declared else f"implied by sediment phase(s) {names}"
+            effects.append(Effect(key, module, f"{why}: {what}", {}))
+    if ph.les:
+        effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
+    plan = Plan(les=ph.les, sediment=sed, yield_dp=bool(sf.get("yield")), pore_pressure=bool(sf.get("pore_pressure")),
+                rheology=bool(sf.get("rheology")), seepage=bool(sf.get("seepage")),
+                suspension=bool(sf.get("suspension")),dim=scene.dim, laminar=laminar, artificial=artificial, delta_sph=delta,
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
                 periodic_x=periodic)
     return plan, effects

@@ -40,7 +40,7 @@ class Phase:
     permeability: float = 0.0  # k [m/s] hydraulic conductivity (eq. 3.37); 0 = from d50
     d50: float = 0.0  # median grain size [m], for the permeability correlation
     suspension_threshold: float = 0.3  # c_v threshold of eq. 3.42
-    yield_criterion: bool = True  # Drucker-Prager (3.28-3.30); off for pure HBP flows
+    yield_stress: float | None = None  # constant tau_y [Pa] instead of Drucker-Prager (HBP/Bingham benchmarks)
 
 
 @dataclass
@@ -102,6 +102,7 @@ class Physics:
     les: bool
     shifting: bool
     shifting_a: float
+    les_cs: float  # Smagorinsky constant (eq. 3.14)
     sediment: dict[str, bool]  # yield, pore_pressure, rheology, seepage, suspension
 
 
@@ -353,6 +354,9 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         ph = Phase(name=pname, kind=kind, index=i, rho0=rho0, viscosity=mu, gamma=gamma, c0=c0)
         if kind == "sediment":
             ph.cohesion = t.positive("cohesion", 0.0, allow_zero=True)
+            ph.yield_stress = t.get("yield_stress", float, None)
+            if ph.yield_stress is not None and ph.yield_stress < 0:
+                raise SceneError(f"phases.{pname}.yield_stress = {ph.yield_stress}: must be >= 0 Pa")
             ph.friction_angle = t.get("friction_angle", float, 30.0)
             if not 0.0 < ph.friction_angle < 90.0:
                 raise SceneError(f"phases.{pname}.friction_angle = {ph.friction_angle}: must lie in (0, 90) deg")
@@ -368,7 +372,6 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
                 raise SceneError(
                     f"phases.{pname}.suspension_threshold = {ph.suspension_threshold}: must lie in (0, 0.3], "
                     "the validity range of Vand's law (eq. 3.42)")
-            ph.yield_criterion = t.get("yield_criterion", bool, True)
         t.done()
         phases.append(ph)
     if not any(p.kind == "liquid" for p in phases) and not any(p.kind == "sediment" for p in phases):
@@ -422,8 +425,9 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         t.done()
         w = Wall(type=wtype, min=lo, max=hi, sides=sides, layers=layers, name=wname)
         nl = layers or math.ceil(2.0 * h_over_dx)
-        grow = nl * dx if wtype == "tank" else 0.0
-        if not _inside(tuple(x - grow for x in lo), tuple(x + grow for x in hi), dlo, dhi, tol + dx * 0.5):
+        t_lo = tuple(lo[a] - (nl * dx if f"{AXES[a]}-" in sides else 0.0) for a in range(dim))
+        t_hi = tuple(hi[a] + (nl * dx if f"{AXES[a]}+" in sides else 0.0) for a in range(dim))
+        if not _inside(t_lo, t_hi, dlo, dhi, tol + dx * 0.5):
             raise SceneError(f"walls[{i}] ({wname}): its particles (with {nl} layers of dx) reach outside the "
                              f"domain {dlo}..{dhi}; enlarge [domain]")
         walls.append(w)
@@ -506,9 +510,14 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         les=ph.get("les", bool, False),
         shifting=ph.get("shifting", bool, False),
         shifting_a=ph.positive("shifting_a", 2.0),
+        les_cs=ph.positive("les_cs", 0.12),
         sediment=sed_flags,
     )
     ph.done()
+    for p in phases:
+        if p.kind == "sediment" and sed_flags["seepage"] and p.permeability == 0.0 and p.d50 == 0.0:
+            raise SceneError(f"phases.{p.name}: physics.seepage needs a permeability (hydraulic conductivity, m/s) or a "
+                             "d50 (m); give one, or set physics.seepage = false")
     if has_sed and (sed_flags["rheology"] or sed_flags["yield"]) and physics.viscosity != "laminar":
         raise SceneError("physics.viscosity: the sediment rheology needs the stress form; set it to \"laminar\"")
     if physics.les and physics.viscosity != "laminar":

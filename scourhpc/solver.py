@@ -87,7 +87,7 @@ class Solver:
         self.dt = 0.0
         self.dt_limit = ""
         self.timer = PassTimer(device)
-        self._fmax = wp.zeros(1, dtype=float, device=device)
+        self._fmax = wp.zeros(2, dtype=float, device=device)
         self._diag = wp.zeros(4, dtype=wp.float64, device=device)
 
     # ----------------------------------------------------------------------------------------- one step
@@ -101,23 +101,29 @@ class Solver:
         m, st, c = self.model, self.state, self.cells
         if m.passes.stress is not None:
             with self.timer("stress"):
-                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                        m.jtab], outputs=[st.tau_a, st.tau_b], device=self.device)
+                wp.launch(m.passes.wall_velocity, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
+                                                               m.sim, m.rows], outputs=[st.uvisc], device=self.device)
+                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.uvisc, st.phase, c.starts, m.grid, m.sim, m.rows,
+                                                        m.jtab, st.yielded],
+                          outputs=[st.tau_a, st.tau_b, st.nu_dt, st.yield_next, st.conc, st.mu_eff], device=self.device)
+            st.yielded, st.yield_next = st.yield_next, st.yielded
         with self.timer("rates"):
             wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                   m.jtab, st.tau_a, st.tau_b], outputs=[st.acc, st.drho],
-                      device=self.device)
+                                                   m.jtab, st.tau_a, st.tau_b, st.yielded, st.uvisc, st.mu_eff],
+                      outputs=[st.acc, st.drho], device=self.device)
 
     def compute_dt(self, t_cap: float = math.inf) -> float:
         m, st = self.model, self.state
         with self.timer("dt"):
             self._fmax.zero_()
             nt = min(st.n, REDUCE_THREADS)
-            wp.launch(max_force, nt, inputs=[st.acc, st.phase, m.rows, st.n, nt], outputs=[self._fmax],
-                      device=self.device)
-            f_max = math.sqrt(float(self._fmax.numpy()[0]))
+            n_nu = st.n if m.passes.stress is not None else 0
+            wp.launch(max_force, nt, inputs=[st.acc, st.phase, m.rows, st.nu_dt, st.n, n_nu, nt],
+                      outputs=[self._fmax], device=self.device)
+            fm = self._fmax.numpy()
+            f_max = math.sqrt(float(fm[0]))
         self.timer.resolve()
-        lim = m.dt_limits(f_max)
+        lim = m.dt_limits(f_max, float(fm[1]) if n_nu else None)
         self.dt_limit = min(lim, key=lim.get)
         dt = lim[self.dt_limit]
         if t_cap < dt:
@@ -129,7 +135,7 @@ class Solver:
         self.neighbours()
         self.rates()
         dt = self.compute_dt(t_cap)
-        args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, dt, wp.vec3d(*m.origin),
+        args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, st.yielded, dt, wp.vec3d(*m.origin),
                 m.grid.period_x, st.posd0, st.velrho0]
         with self.timer("integrate"):
             wp.launch(predictor, st.n, inputs=args, device=self.device)

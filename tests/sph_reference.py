@@ -7,7 +7,7 @@ import numpy as np
 from scourhpc.effects import kernel
 
 
-def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, hydrostatic=True):
+def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, hydrostatic=True, mirror=None):
     """(du/dt, drho/dt) for 3-component x, u (z = 0 in 2-D); t is a PhaseTable."""
     rho0, B, gam = t.rho0[phase], t.B[phase], t.gamma[phase]
     p = B * ((rho / rho0) ** gam - 1.0)
@@ -32,11 +32,29 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
         drho += coef * np.sum(np.where(same & near, V[None, :] * psi_dot, 0.0), axis=1)
     acc = -np.einsum("j,ij,ijk->ik", m, (p[:, None] + p[None, :]) / (rho[:, None] * rho[None, :]), gw)
     if laminar:
-        G = np.einsum("j,ija,ijb->iab", V, -uij, gw)
+        mob = t.mobile[phase]
+        wall = mob < 0.5
+        # walls: mirror ghosts 2 u_w - u~(x + mirror), u~ the Shepard average of the fluid at the mirror point
+        xm = x + (mirror if mirror is not None else 0.0)
+        dm = np.linalg.norm(xm[:, None, :] - x[None, :, :], axis=2)
+        Wm = np.where(dm < 2 * h, kernel.w_np(dm, h, dim), 0.0) * (mob * V)[None, :]
+        den = Wm.sum(axis=1)
+        ut = np.where(den[:, None] > 0, Wm @ u / np.where(den > 0, den, 1)[:, None], 0.0)
+        uv = np.where(wall[:, None], 2 * u - ut, u)
+        uvij = uv[:, None, :] - uv[None, :, :]
+        G = np.einsum("j,ija,ijb->iab", V, -uvij, gw)
         e = 0.5 * (G + np.swapaxes(G, 1, 2)) - np.trace(G, axis1=1, axis2=2)[:, None, None] / 3 * np.eye(3)
-        tau = 2 * t.mu[phase][:, None, None] * e
+        mu = t.mu[phase]
+        tau = 2 * mu[:, None, None] * e
         ts = tau[:, None, :, :] + tau[None, :, :, :]
+        fluid_pair = ~wall[None, :] | (mob[:, None] < 0.5)  # stress form unless j is a wall and i moves
+        ts = np.where(fluid_pair[:, :, None, None], ts, 0.0)
         acc += np.einsum("j,ij,ijab,ijb->ia", m, 1.0 / (rho[:, None] * rho[None, :]), ts, gw)
+        # fluid-wall pairs: Morris term against the ghost velocity
+        xg = np.einsum("ijk,ijk->ij", xij, gw) / (r**2 + 0.01 * h * h)
+        mor = (m[None, :] * 2 * (mu * mob)[:, None] / (rho[:, None] * rho[None, :]) * xg)
+        mor = np.where(wall[None, :] & (mob[:, None] > 0.5), mor, 0.0)
+        acc += np.einsum("ij,ijk->ik", mor, u[:, None, :] - uv[None, :, :])
     if alpha > 0:
         ux = np.sum(uij * xij, axis=2)
         mu = h * ux / (r**2 + 0.01 * h * h)

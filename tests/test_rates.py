@@ -30,7 +30,7 @@ def _perturbed(solver, seed=0):
     rho = p.density * (1 + rng.uniform(-0.01, 0.01, p.n))
     rho[~fluid] = np.maximum(rho[~fluid], 1000.0)
     return Particles(position=p.position + rng.uniform(-1e-3, 1e-3, p.position.shape) * fluid[:, None],
-                     velocity=u, density=rho, phase=p.phase, id=p.id)
+                     velocity=u, density=rho, phase=p.phase, id=p.id, mirror=p.mirror)
 
 
 def _to3(a):
@@ -47,7 +47,8 @@ def test_one_step_matches_float64_reference(viscosity):
     h = s.state.host()
     order = np.argsort(h["id"])
     t = s.model.table
-    kw = {"laminar": viscosity == "laminar", "alpha": 0.1 if viscosity == "artificial" else 0.0}
+    kw = {"laminar": viscosity == "laminar", "alpha": 0.1 if viscosity == "artificial" else 0.0,
+          "mirror": _to3(parts.mirror)}
     x1, u1, r1 = ref.step(_to3(parts.position), _to3(parts.velocity), parts.density, parts.phase, t, scene.h, 2,
                           scene.physics.delta_sph, [0.0, -9.81, 0.0], s.dt, **kw)
     # compare the changes over the step, which float32 must resolve to ~1e-4 of their size

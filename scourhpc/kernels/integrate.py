@@ -6,7 +6,8 @@
 
 Positions are integrated in float64 (`posd`, absolute) and copied to the float32 working positions relative to
 the grid origin, so a flume 30 m from the origin keeps its sub-micron steps. Walls (mobile = 0) keep their
-prescribed velocity and position; their density is floored at rho0 (DBC).
+prescribed velocity and position; their density is floored at rho0 (DBC). Unyielded sediment (yielded = 0 in a
+sediment row) has du/dt = 0 (section 3.4.3): the same mobility factor, from the table and the flag, no branch.
 """
 
 from __future__ import annotations
@@ -31,13 +32,19 @@ def store(i: int, x: wp.vec3d, u: wp.vec3, rho: float, row: PhaseRow, origin: wp
     vel[i] = wp.vec4(u[0], u[1], u[2], tait_pressure(rho, row.rho0, row.b, row.gamma))
 
 
+@wp.func
+def mobility(row: PhaseRow, yielded: float) -> float:
+    return row.mobile * (1.0 - row.sed * (1.0 - yielded))
+
+
 @wp.kernel
 def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
-              drho: wp.array(dtype=float), dt: float, origin: wp.vec3d, period_x: float,
-              posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
+              drho: wp.array(dtype=float), yielded: wp.array(dtype=float), dt: float, origin: wp.vec3d,
+              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
     i = wp.tid()
     row = rows[phase[i]]
+    mob = mobility(row, yielded[i])
     x0 = posd[i]
     v4 = vel[i]
     u0 = wp.vec3(v4[0], v4[1], v4[2])
@@ -45,7 +52,7 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     posd0[i] = x0
     velrho0[i] = wp.vec4(u0[0], u0[1], u0[2], r0)
     half = 0.5 * dt
-    u = u0 + (half * row.mobile) * acc[i]
+    u = u0 + (half * mob) * acc[i]
     rho = dbc_density(r0 + half * drho[i], row.rho_min)
     x = x0 + wp.vec3d((half * row.mobile) * u0)
     store(i, x, u, rho, row, origin, period_x, posd, pos, vel)
@@ -54,15 +61,15 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
 @wp.kernel
 def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
-              drho: wp.array(dtype=float), dt: float, origin: wp.vec3d, period_x: float,
-              posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
+              drho: wp.array(dtype=float), yielded: wp.array(dtype=float), dt: float, origin: wp.vec3d,
+              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
     i = wp.tid()
     row = rows[phase[i]]
     s = velrho0[i]
     u0 = wp.vec3(s[0], s[1], s[2])
-    a = acc[i] * row.mobile
+    a = acc[i] * mobility(row, yielded[i])
     u_half = u0 + (0.5 * dt) * a
     u = u0 + dt * a
     rho = dbc_density(s[3] + dt * drho[i], row.rho_min)
-    x = posd0[i] + wp.vec3d((dt * row.mobile) * u_half)
+    x = posd0[i] + wp.vec3d((dt * row.mobile) * u_half)  # unyielded: du/dt = 0, u kept
     store(i, x, u, rho, row, origin, period_x, posd, pos, vel)

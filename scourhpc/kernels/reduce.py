@@ -14,15 +14,20 @@ REDUCE_THREADS = 65536
 
 @wp.kernel
 def max_force(acc: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow),
-              n: int, nthreads: int, out: wp.array(dtype=float)):
+              nu_dt: wp.array(dtype=float), n: int, n_nu: int, nthreads: int, out: wp.array(dtype=float)):
+    """out[0] = max |du/dt|^2 over mobile particles, out[1] = max kinematic viscosity of moving particles."""
     t = wp.tid()
     m = float(0.0)
+    nu = float(0.0)
     i = t
     while i < n:
         a = acc[i] * rows[phase[i]].mobile
         m = wp.max(m, wp.dot(a, a))
+        if i < n_nu:
+            nu = wp.max(nu, nu_dt[i])
         i += nthreads
     wp.atomic_max(out, 0, m)
+    wp.atomic_max(out, 1, nu)
 
 
 @wp.kernel

@@ -27,6 +27,7 @@ class Plan:
     rheology: bool = False  # HBP, eq. 3.35
     seepage: bool = False  # eqs. 3.36-3.39
     suspension: bool = False  # eqs. 3.40-3.42
+    shifting: bool = False  # Lind/Skillen shifting with the Mokos free-surface treatment, eqs. 3.18-3.19
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -83,9 +84,12 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
             declared = key in (scene.raw.get("physics") or {})
             why = "declared" if declared else f"implied by sediment phase(s) {names}"
             effects.append(Effect(key, module, f"{why}: {what}", {}))
+    if ph.shifting:
+        effects.append(Effect("shifting", "shifting", "declared physics.shifting = true: eqs. 3.18-3.19 with the "
+                              "free-surface treatment (Mokos 2014)", {"A": ph.shifting_a}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
-    plan = Plan(les=ph.les, sediment=sed, yield_dp=bool(sf.get("yield")), pore_pressure=bool(sf.get("pore_pressure")),
+    plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")), pore_pressure=bool(sf.get("pore_pressure")),
                 rheology=bool(sf.get("rheology")), seepage=bool(sf.get("seepage")),
                 suspension=bool(sf.get("suspension")),dim=scene.dim, laminar=laminar, artificial=artificial, delta_sph=delta,
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,

@@ -89,6 +89,11 @@ class Solver:
         self.timer = PassTimer(device)
         self._fmax = wp.zeros(2, dtype=float, device=device)
         self._diag = wp.zeros(4, dtype=wp.float64, device=device)
+        self.shifter = None
+        if self.model.plan.shifting:
+            from scourhpc.kernels.shifting_pass import ShiftPass
+
+            self.shifter = ShiftPass(self.model)
 
     # ----------------------------------------------------------------------------------------- one step
     def neighbours(self) -> None:
@@ -142,6 +147,9 @@ class Solver:
         self.rates()
         with self.timer("integrate"):
             wp.launch(corrector, st.n, inputs=args, device=self.device)
+        if self.shifter is not None:
+            with self.timer("shifting"):
+                self.shifter.apply(st, self.cells, dt)
         self.time += dt
         self.step_count += 1
         self.dt = dt

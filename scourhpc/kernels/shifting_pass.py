@@ -1,0 +1,257 @@
+"""Particle shifting in the running solver, eqs. 3.18-3.19 (Lind et al. 2012; Skillen et al. 2013; Mokos 2014).
+
+Applied once per step after the corrector, on the cell-sorted arrays of the step (particles have moved a few
+hundredths of h since the sort; a pair that crossed a cell edge near the 2h edge may be missed, W ~ 0 there).
+
+  pass 1 (concentration): grad C_i = sum_j V_j grad_i W_ij (eq. 3.18) and div r_i over every neighbour, walls
+         included (DBC walls complete the support, so fluid is not shifted into them) -> free-surface flag
+         (free_surface.py: div r < 1.5 in 2-D, 2.4 in 3-D) for non-wall particles.
+  pass 2 (shift): band flag (a free-surface particle within 2h) and the kernel-averaged normal over non-wall
+         neighbours (a wall particle's own grad C is truncated at the wall's back face and means nothing), then
+         delta r = cap(-D' grad C, projected on the surface plane in the band), D' = A h |u| dt (eq. 3.19).
+         Only liquid and yielded sediment move; the free-surface treatment is for the liquid only (section 3.3.3:
+         "only applied to the liquid phase"); walls and unyielded sediment get delta r = 0.
+  pass 3 (apply): posd += delta r (float64 master copy), pos.xyz = posd - origin (float32), x wrapped into the
+         period as integrate.store does; rho (pos.w) and vel are left as they are.
+
+Statistics (free-surface fraction of the liquid, largest shift) are device reductions; the host reads them only
+in `stats()` / `pop_stats()`, so a step costs no extra host sync.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import warp as wp
+
+from scourhpc.effects import free_surface as fsurf
+from scourhpc.effects.kernel import wendland_f, wendland_w
+from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, shift_coef, shift_vector
+from scourhpc.kernels.interactions import PhaseRow, Sim
+from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo
+from scourhpc.kernels.reduce import REDUCE_THREADS
+
+
+@dataclass(frozen=True)
+class ShiftKernels:
+    concentration: Any
+    shift: Any
+    apply: Any
+    stats: Any
+
+
+@functools.cache
+def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> ShiftKernels:
+    """Kernels specialised (wp.static) by dimension and periodic x; one compiled variant per combination."""
+    _OPTS = {"fast_math": fast_math}
+    DIM3 = dim3
+    PER = periodic
+    FS_THR = fsurf.free_surface_threshold(3 if dim3 else 2)
+
+    @wp.func
+    def image(xij: wp.vec3, grid: Grid) -> wp.vec3:
+        if wp.static(PER):
+            return wp.vec3(xij[0] - grid.period_x * wp.round(xij[0] / grid.period_x), xij[1], xij[2])
+        return xij
+
+    @wp.func
+    def conc_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                  jtab: wp.array(dtype=wp.vec4), sim: Sim, grid: Grid, gc: wp.vec3, dv: float):
+        pj = pos[j]
+        xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
+        r2 = wp.dot(xij, xij)
+        if r2 < sim.support2:
+            vol_j = jtab[phase[j]][0] / pj[3]  # V_j = m_j / rho_j
+            f = wendland_f(wp.sqrt(r2) * sim.inv_h, sim.ad, sim.inv_h2)
+            gc += grad_c_pair(vol_j, f, xij)  # eq. 3.18 (x_ii = 0: no self term)
+            dv += fsurf.div_r_pair(vol_j, f, r2)
+        return gc, dv
+
+    @wp.kernel(module="unique", module_options=_OPTS)
+    def concentration(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                      starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
+                      jtab: wp.array(dtype=wp.vec4), grad_c: wp.array(dtype=wp.vec3), fs: wp.array(dtype=float)):
+        """Pass 1: grad C_i (eq. 3.18) and the free-surface flag from div r_i; walls get zeros."""
+        i = wp.tid()
+        if rows[phase[i]].kind == 2:
+            grad_c[i] = wp.vec3()
+            fs[i] = 0.0
+            return
+        p4 = pos[i]
+        xi = wp.vec3(p4[0], p4[1], p4[2])
+        lo = scan_lo(xi, grid)
+        hi = scan_hi(xi, grid)
+        gc = wp.vec3()
+        dv = float(0.0)
+        for cz in range(lo[2], hi[2] + 1):
+            for cy in range(lo[1], hi[1] + 1):
+                if row_gap2(xi, cy, cz, grid) < sim.support2:
+                    if wp.static(PER):
+                        for cx in range(lo[0], hi[0] + 1):
+                            rr = cell_range(starts, cx, cy, cz, grid)
+                            for j in range(rr[0], rr[1]):
+                                gc, dv = conc_pair(j, xi, pos, phase, jtab, sim, grid, gc, dv)
+                    else:
+                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
+                        for j in range(rr[0], rr[1]):
+                            gc, dv = conc_pair(j, xi, pos, phase, jtab, sim, grid, gc, dv)
+        grad_c[i] = gc
+        fs[i] = fsurf.is_free_surface(dv, wp.static(FS_THR))
+
+    @wp.func
+    def band_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                  jtab: wp.array(dtype=wp.vec4), grad_c: wp.array(dtype=wp.vec3), fs: wp.array(dtype=float),
+                  sim: Sim, grid: Grid, band: float, g_avg: wp.vec3):
+        pj = pos[j]
+        xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
+        r2 = wp.dot(xij, xij)
+        jt = jtab[phase[j]]
+        if r2 < sim.support2 and jt[3] < 0.5:  # non-wall neighbours, i itself included
+            band = wp.max(band, fs[j])
+            w = wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
+            g_avg += fsurf.normal_pair(jt[0] / pj[3], w, grad_c[j])  # n of eq. 3.18
+        return band, g_avg
+
+    @wp.kernel(module="unique", module_options=_OPTS)
+    def shift(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+              yielded: wp.array(dtype=float), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+              rows: wp.array(dtype=PhaseRow), jtab: wp.array(dtype=wp.vec4), grad_c: wp.array(dtype=wp.vec3),
+              fs: wp.array(dtype=float), a: float, dt: float, max_len: float, dr_out: wp.array(dtype=wp.vec3)):
+        """Pass 2: delta r_i of eq. 3.18 with D' of eq. 3.19, for liquid and yielded sediment only."""
+        i = wp.tid()
+        kind = rows[phase[i]].kind
+        moves = kind == 0 or (kind == 1 and yielded[i] > 0.5)
+        if not moves:
+            dr_out[i] = wp.vec3()
+            return
+        p4 = pos[i]
+        xi = wp.vec3(p4[0], p4[1], p4[2])
+        lo = scan_lo(xi, grid)
+        hi = scan_hi(xi, grid)
+        band = float(0.0)
+        g_avg = wp.vec3()
+        for cz in range(lo[2], hi[2] + 1):
+            for cy in range(lo[1], hi[1] + 1):
+                if row_gap2(xi, cy, cz, grid) < sim.support2:
+                    if wp.static(PER):
+                        for cx in range(lo[0], hi[0] + 1):
+                            rr = cell_range(starts, cx, cy, cz, grid)
+                            for j in range(rr[0], rr[1]):
+                                band, g_avg = band_pair(j, xi, pos, phase, jtab, grad_c, fs, sim, grid, band, g_avg)
+                    else:
+                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
+                        for j in range(rr[0], rr[1]):
+                            band, g_avg = band_pair(j, xi, pos, phase, jtab, grad_c, fs, sim, grid, band, g_avg)
+        if kind != 0:
+            band = 0.0  # section 3.3.3: the free-surface treatment is for the liquid phase only
+        v4 = vel[i]
+        d = shift_coef(a, sim.h, wp.vec3(v4[0], v4[1], v4[2]), dt)  # eq. 3.19
+        dr = cap_shift(shift_vector(grad_c[i], fsurf.surface_normal(g_avg), band, d), max_len)
+        if wp.static(not DIM3):
+            dr = wp.vec3(dr[0], dr[1], 0.0)
+        dr_out[i] = dr
+
+    @wp.kernel(module="unique", module_options=_OPTS)
+    def apply(dr: wp.array(dtype=wp.vec3), origin: wp.vec3d, period_x: float, posd: wp.array(dtype=wp.vec3d),
+              pos: wp.array(dtype=wp.vec4)):
+        """Pass 3: move the float64 master position and refresh the float32 working copy (rho kept)."""
+        i = wp.tid()
+        x = posd[i] + wp.vec3d(dr[i])
+        rel = x - origin
+        if wp.static(PER):
+            px = wp.float64(period_x)
+            rel = wp.vec3d(rel[0] - px * wp.floor(rel[0] / px), rel[1], rel[2])
+            x = rel + origin
+        posd[i] = x
+        pos[i] = wp.vec4(float(rel[0]), float(rel[1]), float(rel[2]), pos[i][3])
+
+    @wp.kernel(module="unique", module_options=_OPTS)
+    def stats(dr: wp.array(dtype=wp.vec3), fs: wp.array(dtype=float), phase: wp.array(dtype=wp.int32),
+              rows: wp.array(dtype=PhaseRow), n: int, nthreads: int, max_dr2: wp.array(dtype=wp.float64),
+              counts: wp.array(dtype=wp.float64)):
+        """max_dr2[0] = max |delta r|^2 (atomic max: kept across applies); counts += (free-surface liquid, liquid)."""
+        t = wp.tid()
+        m = float(0.0)
+        nfs = float(0.0)
+        nliq = float(0.0)
+        i = t
+        while i < n:
+            d = dr[i]
+            m = wp.max(m, wp.dot(d, d))
+            if rows[phase[i]].kind == 0:
+                nliq += 1.0
+                nfs += fs[i]
+            i += nthreads
+        wp.atomic_max(max_dr2, 0, wp.float64(m))
+        wp.atomic_add(counts, 0, wp.float64(nfs))
+        wp.atomic_add(counts, 1, wp.float64(nliq))
+
+    return ShiftKernels(concentration=concentration, shift=shift, apply=apply, stats=stats)
+
+
+class ShiftPass:
+    """Shifting of eqs. 3.18-3.19 on a solver's state; `apply` after the corrector, once per step."""
+
+    def __init__(self, model: Any):
+        self.model = model
+        self.device = model.device
+        scene = model.scene
+        self.kernels = make_shift_kernels(scene.dim == 3, model.plan.periodic_x, model.fast_math)
+        self.a = float(scene.physics.shifting_a)  # A of eq. 3.19
+        self.max_len = MAX_SHIFT_FRAC * scene.dx
+        self.origin = wp.vec3d(*np.asarray(model.origin, np.float64))
+        self.capacity = 0
+        self._max_dr2 = wp.zeros(1, dtype=wp.float64, device=self.device)  # since the last pop_stats()
+        self._counts = wp.zeros(2, dtype=wp.float64, device=self.device)  # (free-surface liquid, liquid), last apply
+        self.applies = 0
+
+    def _reserve(self, n: int) -> None:
+        if n <= self.capacity:
+            return
+        self.capacity = max(n, int(self.capacity * 1.25))
+        d = self.device
+        self.grad_c = wp.zeros(self.capacity, dtype=wp.vec3, device=d)
+        self.fs = wp.zeros(self.capacity, dtype=float, device=d)
+        self.dr = wp.zeros(self.capacity, dtype=wp.vec3, device=d)
+
+    def compute(self, state: Any, cells: Any, dt: float) -> None:
+        """Passes 1-2: fill grad_c, fs (free-surface flags) and dr (the shift) for the first state.n slots."""
+        m, k, n = self.model, self.kernels, state.n
+        self._reserve(n)
+        wp.launch(k.concentration, n, inputs=[state.pos, state.phase, cells.starts, m.grid, m.sim, m.rows, m.jtab],
+                  outputs=[self.grad_c, self.fs], device=self.device)
+        wp.launch(k.shift, n, inputs=[state.pos, state.vel, state.phase, state.yielded, cells.starts, m.grid, m.sim,
+                                      m.rows, m.jtab, self.grad_c, self.fs, self.a, float(dt), self.max_len],
+                  outputs=[self.dr], device=self.device)
+
+    def apply(self, state: Any, cells: Any, dt: float) -> None:
+        """Shift the moving particles of `state` by eq. 3.18 (cells: the step's cell list, sorted arrays)."""
+        n = state.n
+        if n == 0:
+            return
+        self.compute(state, cells, dt)
+        k = self.kernels
+        wp.launch(k.apply, n, inputs=[self.dr, self.origin, self.model.grid.period_x], outputs=[state.posd, state.pos],
+                  device=self.device)
+        self._counts.zero_()  # device memset, no host sync
+        nt = min(n, REDUCE_THREADS)
+        wp.launch(k.stats, nt, inputs=[self.dr, self.fs, state.phase, self.model.rows, n, nt],
+                  outputs=[self._max_dr2, self._counts], device=self.device)
+        self.applies += 1
+
+    def stats(self) -> dict[str, float]:
+        """free_surface_fraction (free-surface liquid / liquid, last apply), max_shift (m) and max_shift_dx
+        since the last pop_stats(), applies (count since construction). Reads the device (one sync)."""
+        nfs, nliq = self._counts.numpy()
+        ms = float(np.sqrt(max(float(self._max_dr2.numpy()[0]), 0.0)))
+        return {"free_surface_fraction": float(nfs / nliq) if nliq > 0 else 0.0, "max_shift": ms,
+                "max_shift_dx": ms / self.model.scene.dx, "applies": self.applies}
+
+    def pop_stats(self) -> dict[str, float]:
+        """stats(), then reset the running max shift."""
+        s = self.stats()
+        self._max_dr2.zero_()
+        return s

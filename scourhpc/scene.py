@@ -107,6 +107,14 @@ class Physics:
 
 
 @dataclass
+class Stability:
+    check_every: int  # steps between monitor checks
+    density_band: float  # allowed |rho / rho0 - 1| of moving particles
+    dt_floor: float  # absolute floor [s]; 0 = 1e-3 of the first step's dt
+    energy_growth: float  # allowed growth of kinetic + potential energy, relative to the kinetic energy scale
+
+
+@dataclass
 class Scene:
     name: str
     description: str
@@ -130,6 +138,7 @@ class Scene:
     sections: list[Section]
     output: Output
     physics: Physics
+    stability: Stability = None
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -283,7 +292,8 @@ def _inside(lo, hi, dlo, dhi, tol: float) -> bool:
     return all(lo[a] >= dlo[a] - tol and hi[a] <= dhi[a] + tol for a in range(len(lo)))
 
 
-TOP_KEYS = ("scene", "domain", "phases", "fluid", "walls", "gauges", "probes", "sections", "output", "physics")
+TOP_KEYS = ("scene", "domain", "phases", "fluid", "walls", "gauges", "probes", "sections", "output", "physics",
+            "stability")
 SEDIMENT_EFFECTS = ("yield", "pore_pressure", "rheology", "seepage", "suspension")
 
 
@@ -523,7 +533,15 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
     if physics.les and physics.viscosity != "laminar":
         raise SceneError("physics.les = true needs physics.viscosity = \"laminar\" (LES adds to the stress form)")
 
-    return Scene(name=name, description=description, dim=dim, dx=dx, h_over_dx=h_over_dx, end_time=end_time,
+    st = _Table(top.get("stability", dict, {}), "stability")
+    stab = Stability(check_every=st.get("check_every", int, 20), density_band=st.positive("density_band", 0.2),
+                     dt_floor=st.positive("dt_floor", 0.0, allow_zero=True),
+                     energy_growth=st.positive("energy_growth", 0.5))
+    st.done()
+    if stab.check_every < 1:
+        raise SceneError(f"stability.check_every = {stab.check_every}: must be >= 1 step")
+
+    return Scene(stability=stab, name=name, description=description, dim=dim, dx=dx, h_over_dx=h_over_dx, end_time=end_time,
                  gravity=gravity, courant=courant, viscous_number=viscous_number, max_velocity=vmax,
                  domain_min=dlo, domain_max=dhi, periodic=periodic, open_sides=open_sides, phases=phases,
                  fluid=fluid, walls=walls, gauges=gauges, probes=probes, sections=sections, output=out,

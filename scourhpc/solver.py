@@ -4,6 +4,7 @@ snapshots, run.json and the stability monitor. One host read per step (the time 
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -15,19 +16,12 @@ from scourhpc.build import build_particles
 from scourhpc.io import Progress, RunInfo, versions, write_snapshot
 from scourhpc.kernels.integrate import corrector, predictor
 from scourhpc.kernels.neighbours import CellList
-from scourhpc.kernels.reduce import REDUCE_THREADS, diagnostics, max_force
+from scourhpc.kernels.reduce import REDUCE_THREADS, max_force
 from scourhpc.model import Model, State
+from scourhpc.monitor import Monitor, Unstable
 from scourhpc.plan import plan_flags
 from scourhpc.recorders import Recorders
 from scourhpc.scene import Scene
-
-
-class Unstable(RuntimeError):
-    """The stability monitor tripped; `diagnostic` says where and why."""
-
-    def __init__(self, diagnostic: dict):
-        super().__init__(diagnostic.get("message", "unstable"))
-        self.diagnostic = diagnostic
 
 
 class PassTimer:
@@ -88,7 +82,8 @@ class Solver:
         self.dt_limit = ""
         self.timer = PassTimer(device)
         self._fmax = wp.zeros(2, dtype=float, device=device)
-        self._diag = wp.zeros(4, dtype=wp.float64, device=device)
+        self.monitor = Monitor(self)
+        self._fault = _parse_fault(os.environ.get("SCOURHPC_FAULT", ""))
         self.shifter = None
         if self.model.plan.shifting:
             from scourhpc.kernels.shifting_pass import ShiftPass
@@ -131,6 +126,7 @@ class Solver:
         lim = m.dt_limits(f_max, float(fm[1]) if n_nu else None)
         self.dt_limit = min(lim, key=lim.get)
         dt = lim[self.dt_limit]
+        self.monitor.check_dt(dt, self.dt_limit)
         if t_cap < dt:
             dt, self.dt_limit = t_cap, "output time"
         return dt
@@ -153,39 +149,35 @@ class Solver:
         self.time += dt
         self.step_count += 1
         self.dt = dt
+        if self._fault is not None:
+            self._inject_fault()
         return dt
 
     # ---------------------------------------------------------------------------------------- monitor
     def diagnostics(self) -> dict[str, float]:
-        m, st = self.model, self.state
-        self._diag.zero_()
-        nt = min(st.n, REDUCE_THREADS)
-        wp.launch(diagnostics, nt, inputs=[st.vel, st.pos, st.phase, m.rows, st.n, nt], outputs=[self._diag],
-                  device=self.device)
-        ke, u2, bad, dev = self._diag.numpy()
-        return {"kinetic_energy": float(ke), "max_speed": math.sqrt(max(float(u2), 0.0)), "non_finite": int(bad),
-                "max_density_deviation": float(dev)}
+        return self.monitor.reduce()
 
-    def check_stable(self) -> dict[str, float]:
-        d = self.diagnostics()
-        if d["non_finite"] > 0:
-            h = self.state.host()
-            vals = np.c_[h["position"], h["velocity"], h["density"], h["pressure"]]
-            badrows = np.nonzero(~np.all(np.isfinite(vals), axis=1))[0][:10]
-            worst = [{"id": int(h["id"][k]), "phase": self.model.table.names[int(h["phase"][k])],
-                      "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
-                      "density": float(h["density"][k]), "pressure": float(h["pressure"][k])} for k in badrows]
-            raise Unstable({"message": f"non-finite values in {d['non_finite']} particle(s)", "check": "non_finite",
-                            "step": self.step_count, "time": self.time, "worst": worst})
-        return d
+    def check_stable(self, final: bool = False) -> dict[str, float]:
+        return self.monitor.check(final=final)
+
+    def _inject_fault(self) -> None:
+        """Test hook (SCOURHPC_FAULT=nan:STEP:ID): plant a NaN velocity in particle ID at step STEP."""
+        kind, step, pid = self._fault
+        if kind == "nan" and self.step_count == step:
+            st = self.state
+            ids = st.id.numpy()[: st.n]
+            k = np.nonzero(ids == pid)[0]
+            if len(k):
+                v = st.vel.numpy()
+                v[k[0], 0] = np.nan
+                st.vel.assign(v)
 
     # ------------------------------------------------------------------------------------------- a run
     def particle_counts(self) -> dict[str, int]:
         ph = self.particles.phase
         return {name: int(np.sum(ph == k)) for k, name in enumerate(self.model.table.names)}
 
-    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True,
-            monitor_every: int = 20) -> dict:
+    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True) -> dict:
         """Run to `end_time`, writing the run directory; returns the final run.json content."""
         s = self.scene
         run_dir = Path(run_dir)
@@ -236,15 +228,17 @@ class Solver:
             while self.time < end * (1 - 1e-12):
                 nxt = min([events["gauge"], events["snapshot"], end] + profile_times[:1])
                 self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
-                if self.step_count % monitor_every == 0:
+                if self.step_count % s.stability.check_every == 0:
                     self.check_stable()
                 if self.time + 1e-9 * max(1.0, end) >= nxt:
                     self.neighbours()  # recorders search cells of the current positions
                     record()
                 bar.update(self.time, self.dt, self.step_count)
-            self.check_stable()
+            self.check_stable(final=True)
         except Unstable as e:
             status, diag = "unstable", e.diagnostic
+            snap = self.monitor.write_last_good(run_dir)
+            diag["last_good_snapshot"] = snap
         except BaseException:
             info.update(status="failed", steps=self.step_count, simulated_time=self.time,
                         wall_time=time.perf_counter() - wall0)
@@ -260,7 +254,9 @@ class Solver:
         mass1 = self._mass_by_phase()
         info.update(status=status, steps=self.step_count, simulated_time=self.time,
                     wall_time=time.perf_counter() - wall0, time_per_pass=dict(self.timer.total),
-                    mass_initial=mass0, mass_final=mass1, diagnostics=self.diagnostics() if diag is None else None,
+                    mass_initial=mass0, mass_final=mass1, outflow=dict(self.monitor.removed),
+                    outflow_mass=dict(self.monitor.removed_mass),
+                    diagnostics=self.diagnostics() if diag is None else None,
                     particle_steps_per_second=self.state.n * self.step_count / max(time.perf_counter() - wall0, 1e-9))
         if diag is not None:
             info.update(diagnostic=diag)
@@ -274,6 +270,14 @@ class Solver:
         return {name: float(np.sum(ph == k) * t.mass[k]) for k, name in enumerate(t.names)}
 
     def write_snapshot(self, run_dir: Path) -> str:
+        """Snapshot of the current state (float64 positions: a run resumes from it exactly)."""
         h = self.state.host()
         return write_snapshot(run_dir, step=self.step_count, time=self.time, dx=self.scene.dx, h=self.scene.h,
                               phase_names=self.model.table.names, fields=h)
+
+
+def _parse_fault(spec: str):
+    if not spec:
+        return None
+    kind, step, pid = spec.split(":")
+    return kind, int(step), int(pid)

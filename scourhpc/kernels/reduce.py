@@ -31,14 +31,18 @@ def max_force(acc: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), row
 
 
 @wp.kernel
-def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
-                rows: wp.array(dtype=PhaseRow), n: int, nthreads: int, out: wp.array(dtype=wp.float64)):
-    """out = [kinetic energy of mobile particles, max |u|^2, count of non-finite values, max |rho/rho0 - 1|]."""
+def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), posd: wp.array(dtype=wp.vec3d),
+                phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), gravity: wp.vec3,
+                lo: wp.vec3d, hi: wp.vec3d, n: int, nthreads: int, out: wp.array(dtype=wp.float64)):
+    """out = [kinetic energy, max |u|^2, non-finite count, max |rho/rho0 - 1| (mobile), potential energy -m g.x,
+    count outside the domain box] over the rank's particles."""
     t = wp.tid()
     ke = wp.float64(0.0)
+    pe = wp.float64(0.0)
     umax = float(0.0)
     bad = float(0.0)
     dev = float(0.0)
+    outside = float(0.0)
     i = t
     while i < n:
         row = rows[phase[i]]
@@ -50,10 +54,17 @@ def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), phas
             bad += 1.0
         else:
             ke += wp.float64(0.5 * row.mass * u2 * row.mobile)
+            x = posd[i]
+            pe -= wp.float64(row.mass * row.mobile) * (wp.float64(gravity[0]) * x[0] + wp.float64(gravity[1]) * x[1]
+                                                       + wp.float64(gravity[2]) * x[2])
             umax = wp.max(umax, u2 * row.mobile)
-            dev = wp.max(dev, wp.abs(p[3] / row.rho0 - 1.0))
+            dev = wp.max(dev, wp.abs(p[3] / row.rho0 - 1.0) * row.mobile)
+            if x[0] < lo[0] or x[0] > hi[0] or x[1] < lo[1] or x[1] > hi[1] or x[2] < lo[2] or x[2] > hi[2]:
+                outside += 1.0
         i += nthreads
     wp.atomic_add(out, 0, ke)
     wp.atomic_max(out, 1, wp.float64(umax))
     wp.atomic_add(out, 2, wp.float64(bad))
     wp.atomic_max(out, 3, wp.float64(dev))
+    wp.atomic_add(out, 4, pe)
+    wp.atomic_add(out, 5, wp.float64(outside))

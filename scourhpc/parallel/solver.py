@@ -232,7 +232,7 @@ class ParallelSolver(Solver):
                 wp.synchronize_device(self.device)
             self.timer.total[name] += time.perf_counter() - t0
 
-    def _fault(self) -> None:
+    def _inject_test_fault(self) -> None:
         c = self.cfg
         if c.fault_rank is not None and c.fault_rank == self.comm.rank and c.fault_step == self.step_count:
             raise RuntimeError(f"fault injected on rank {c.fault_rank} at step {c.fault_step} "
@@ -382,7 +382,7 @@ class ParallelSolver(Solver):
 
     def step(self, t_cap: float = math.inf) -> float:
         """The serial step on owned + halo particles, then migration and, every N steps, a rebalance."""
-        self._fault()
+        self._inject_test_fault()
         dt = super().step(t_cap)
         self._stale = False
         self.migrate()
@@ -396,6 +396,9 @@ class ParallelSolver(Solver):
         """Drop halos and send every owned particle whose coordinate left the slab to the owner of its new
         coordinate (any rank, so a particle may jump several slabs); the arrays end compact."""
         st, R, me = self.state, self.comm.size, self.comm.rank
+        if R == 1:  # no halos, one owner: nothing to drop or send (10 % of a 250 k-particle GPU step)
+            self._expanded = False
+            return
         fields = tuple(f for f in st.FIELDS if f != "ghost")
         n = st.n
         with self._wall("migrate"):
@@ -550,8 +553,10 @@ class ParallelSolver(Solver):
                       "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
                       "density": float(h["density"][k]), "pressure": float(h["pressure"][k])} for k in bad]
             worst = [w for part in self.comm.allgather_obj(worst) for w in part][:10]
-            raise Unstable({"message": f"non-finite values in {d['non_finite']} particle(s)", "check": "non_finite",
-                            "step": self.step_count, "time": self.time, "worst": worst})
+            e = Unstable({"message": f"non-finite values in {d['non_finite']} particle(s)", "check": "non_finite",
+                          "step": self.step_count, "time": self.time, "worst": worst})
+            e.collective = True  # every rank raises it at the same point, so the run can end in order
+            raise e
         return d
 
     def particle_counts(self) -> dict[str, int]:
@@ -652,6 +657,15 @@ class ParallelSolver(Solver):
                 bar.update(self.time, self.dt, self.step_count)
             self.check_stable()
         except Unstable as e:
+            if not getattr(e, "collective", False):
+                # raised by one rank alone (a serial check inside the step): the others are blocked in MPI, so
+                # it ends the job like any failure (exit 1, run.json failed with the diagnostic's message)
+                if self.root:
+                    info.update(status="failed", steps=self.step_count, simulated_time=self.time,
+                                wall_time=time.perf_counter() - wall0, error=f"Unstable: {e}", failed_rank=0,
+                                diagnostic=e.diagnostic)
+                    info.write()
+                raise RuntimeError(f"unstable on rank {self.comm.rank}: {e}") from e
             status, diag = "unstable", e.diagnostic
         except BaseException as e:
             if self.root:

@@ -130,14 +130,15 @@ def load_member(d: Path) -> MemberRun:
     run.attempt = read_json(d / "attempt.json") or {}
     run.info = read_json(d / "member.json") or {}
     run.params = dict(run.info.get("params", {}))
-    if run.status == "missing" and run.attempt:
-        # the run left no run.json (bad input is refused before it starts): say what the attempt saw
+    if run.status in ("missing", "running") and run.attempt:
+        # no run.json (bad input is refused before a run starts), or one left at 'running' by a run that
+        # was stopped: say what the sweep's attempt saw
         st, rc = run.attempt.get("status"), run.attempt.get("exit_code")
         if st in ("timeout", "interrupted"):
             run.status = st
         elif st == "running":
             run.status = "incomplete"
-        elif rc not in (None, 0):
+        elif rc not in (None, 0) or run.status == "running":
             run.status = "failed"
     if run.ok:
         try:

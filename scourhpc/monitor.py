@@ -1,0 +1,181 @@
+"""Stability monitor: every `stability.check_every` steps one device reduction checks for non-finite values,
+densities outside the band, particles outside the domain, a collapsing time step and energy growing without a
+source. Particles beyond an open side are removed and counted. The state at the last passed check is kept on the
+device, so a failed run leaves a snapshot that `scourhpc run --resume` starts from."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from scourhpc.build import Particles
+from scourhpc.kernels.reduce import REDUCE_THREADS, diagnostics
+from scourhpc.scene import AXES
+
+
+class Unstable(RuntimeError):
+    """The stability monitor tripped; `diagnostic` says where and why."""
+
+    def __init__(self, diagnostic: dict):
+        super().__init__(diagnostic.get("message", "unstable"))
+        self.diagnostic = diagnostic
+
+
+GOOD_FIELDS = ("posd", "pos", "vel", "phase", "id", "yielded", "mirror")
+
+
+class Monitor:
+    def __init__(self, solver):
+        self.solver = solver
+        sc = solver.scene
+        self.cfg = sc.stability
+        self.out = wp.zeros(6, dtype=wp.float64, device=solver.device)
+        d = sc.dim
+        lo = list(sc.domain_min) + [-1.0] * (3 - d)
+        hi = list(sc.domain_max) + [1.0] * (3 - d)
+        self.lo, self.hi = np.array(lo), np.array(hi)
+        self.dt_floor = self.cfg.dt_floor
+        self.e0: float | None = None
+        self.ke_scale = 0.0
+        self.removed: dict[str, int] = {}
+        self.removed_mass: dict[str, float] = {}
+        self.good: dict | None = None
+        t = solver.model.table
+        mob = t.kind < 2
+        u_ref = float(np.max(t.c0)) / 10.0  # the speed scale of eq. 3.8
+        m_tot = float(np.sum(t.mass[solver.particles.phase] * mob[solver.particles.phase]))
+        self.ke_floor = 1e-4 * 0.5 * m_tot * u_ref**2
+
+    # ------------------------------------------------------------------------------------------ reductions
+    def reduce(self) -> dict[str, float]:
+        s = self.solver
+        st, m = s.state, s.model
+        self.out.zero_()
+        nt = max(1, min(st.n, REDUCE_THREADS))
+        wp.launch(diagnostics, nt, inputs=[st.vel, st.pos, st.posd, st.phase, m.rows, m.sim.gravity,
+                                           wp.vec3d(*self.lo), wp.vec3d(*self.hi), st.n, nt],
+                  outputs=[self.out], device=s.device)
+        ke, u2, bad, dev, pe, outside = (float(v) for v in self.out.numpy())
+        return {"kinetic_energy": ke, "max_speed": math.sqrt(max(u2, 0.0)), "non_finite": int(bad),
+                "max_density_deviation": dev, "potential_energy": pe, "outside": int(outside)}
+
+    # --------------------------------------------------------------------------------------------- checks
+    def check(self, final: bool = False) -> dict[str, float]:
+        """Raise Unstable on the first failed check; otherwise keep this state as the last good one."""
+        s = self.solver
+        d = self.reduce()
+        if d["non_finite"]:
+            self._fail("non_finite", f"non-finite values in {d['non_finite']} particle(s)",
+                       lambda h: ~np.all(np.isfinite(np.c_[h["position"], h["velocity"], h["density"],
+                                                           h["pressure"]]), axis=1))
+        if d["outside"]:
+            self._remove_outflow()
+            d = self.reduce()
+        if d["max_density_deviation"] > self.cfg.density_band:
+            t = s.model.table
+
+            def bad(h):
+                r0 = t.rho0[h["phase"]]
+                return (np.abs(h["density"] / r0 - 1) > self.cfg.density_band) & (t.mobile[h["phase"]] > 0)
+            self._fail("density_band", f"density departs from rho0 by {100 * d['max_density_deviation']:.1f} % "
+                       f"(band {100 * self.cfg.density_band:.0f} %, stability.density_band)", bad)
+        e = d["kinetic_energy"] + d["potential_energy"]
+        if self.e0 is None:
+            self.e0 = e
+        self.ke_scale = max(self.ke_scale, d["kinetic_energy"], self.ke_floor)
+        if e - self.e0 > self.cfg.energy_growth * self.ke_scale:
+            self._fail("energy_growth", f"kinetic + potential energy grew by {e - self.e0:.4g} J (allowed "
+                       f"{self.cfg.energy_growth:g} x {self.ke_scale:.4g} J, stability.energy_growth) without a source",
+                       lambda h: np.linalg.norm(h["velocity"], axis=1) >= 0.5 * d["max_speed"])
+        if not final:
+            self.save_good()
+        return d
+
+    def check_dt(self, dt: float, limit: str) -> None:
+        if self.dt_floor == 0.0:
+            self.dt_floor = 1e-3 * dt  # relative to the first step
+        if dt < self.dt_floor and limit != "output time":
+            self._fail("dt_floor", f"time step {dt:.3g} s fell below the floor {self.dt_floor:.3g} s "
+                       f"(limited by the {limit} criterion; stability.dt_floor)",
+                       lambda h: np.linalg.norm(h["velocity"], axis=1) >= np.linalg.norm(h["velocity"], axis=1).max()
+                       * 0.5)
+
+    def _fail(self, check: str, message: str, select) -> None:
+        s = self.solver
+        h = s.state.host()
+        sel = np.nonzero(select(h))[0]
+        speed = np.nan_to_num(np.linalg.norm(h["velocity"], axis=1), nan=np.inf)
+        sel = sel[np.argsort(-speed[sel])][:10]
+        worst = [{"id": int(h["id"][k]), "phase": s.model.table.names[int(h["phase"][k])],
+                  "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
+                  "density": float(h["density"][k]), "pressure": float(h["pressure"][k])} for k in sel]
+        raise Unstable({"message": message, "check": check, "step": s.step_count, "time": s.time, "worst": worst,
+                        "last_good": None if self.good is None else {"step": self.good["step"],
+                                                                     "time": self.good["time"]}})
+
+    # ------------------------------------------------------------------------------------ open-side outflow
+    def _remove_outflow(self) -> None:
+        """Particles beyond an open side leave the run (counted per phase); beyond a closed side is a failure."""
+        s = self.solver
+        sc = s.scene
+        h = s.state.host()
+        x = h["position"]
+        out_any = np.zeros(len(x), bool)
+        through_open = np.zeros(len(x), bool)
+        for a in range(sc.dim):
+            below, above = x[:, a] < sc.domain_min[a], x[:, a] > sc.domain_max[a]
+            out_any |= below | above
+            if f"{AXES[a]}-" in sc.open_sides:
+                through_open |= below
+            if f"{AXES[a]}+" in sc.open_sides:
+                through_open |= above
+        closed = out_any & ~through_open
+        if closed.any():
+            self._fail("left_domain", f"{int(closed.sum())} particle(s) left the domain through a closed side "
+                       "(add the side to domain.open if it is an outlet)", lambda hh: closed)
+        keep = ~through_open
+        names = s.model.table.names
+        for k in np.unique(h["phase"][through_open]):
+            c = int(np.sum(h["phase"][through_open] == k))
+            self.removed[names[k]] = self.removed.get(names[k], 0) + c
+            self.removed_mass[names[k]] = self.removed_mass.get(names[k], 0.0) + c * float(s.model.table.mass[k])
+        st = s.state
+        yielded = st.yielded.numpy()[: st.n][keep]
+        parts = Particles(position=x[keep], velocity=h["velocity"][keep], density=h["density"][keep],
+                          phase=h["phase"][keep], id=h["id"][keep], mirror=h["wall_mirror"][keep])
+        st.load(parts)
+        y = np.ones(st.capacity, np.float32)
+        y[: st.n] = yielded
+        st.yielded.assign(y)
+        s.neighbours()
+
+    # ------------------------------------------------------------------------------------------ last good
+    def save_good(self) -> None:
+        s = self.solver
+        st = s.state
+        if self.good is None or self.good["capacity"] != st.capacity:
+            self.good = {"capacity": st.capacity,
+                         "arrays": {f: wp.empty_like(getattr(st, f)) for f in GOOD_FIELDS}}
+        for f in GOOD_FIELDS:
+            wp.copy(self.good["arrays"][f], getattr(st, f))
+        self.good.update(n=st.n, step=s.step_count, time=s.time)
+
+    def write_last_good(self, run_dir) -> str | None:
+        """Snapshot of the last state that passed every check (resume from it with --resume)."""
+        if self.good is None:
+            return None
+        s = self.solver
+        st = s.state
+        cur = {f: getattr(st, f) for f in GOOD_FIELDS}
+        n, step, t = st.n, s.step_count, s.time
+        for f in GOOD_FIELDS:
+            setattr(st, f, self.good["arrays"][f])
+        st.n, s.step_count, s.time = self.good["n"], self.good["step"], self.good["time"]
+        try:
+            return s.write_snapshot(run_dir)
+        finally:
+            for f in GOOD_FIELDS:
+                setattr(st, f, cur[f])
+            st.n, s.step_count, s.time = n, step, t

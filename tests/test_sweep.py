@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -388,7 +389,8 @@ def test_walltime_stops_a_member(tmp_path, fake_env):
     assert ds["status"].item() == "timeout" and ds.attrs["failed_members"] == "dx=0.02"
 
 
-def test_interrupted_sweep_keeps_completed_members(tmp_path, fake_env):
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_interrupted_sweep_keeps_completed_members(tmp_path, fake_env, sig):
     python, log = fake_env
     f = sweep_file(tmp_path, """
         [sweep]
@@ -406,10 +408,14 @@ def test_interrupted_sweep_keeps_completed_members(tmp_path, fake_env):
     while len(calls(log)) < 2 and time.monotonic() < deadline:   # first member done, second running
         time.sleep(0.1)
     assert run_status(out / "dx=0.02") == "completed"
-    proc.send_signal(__import__("signal").SIGINT)
+    proc.send_signal(getattr(signal, sig))
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
-    assert read_json(out / "dx=0.01" / "attempt.json")["status"] == "interrupted"
+    attempt = read_json(out / "dx=0.01" / "attempt.json")
+    assert attempt["status"] == "interrupted"
+    # the member's process (own session) was stopped with the sweep, not left running
+    pid = int(attempt.get("pid", 0))
+    assert pid and not Path(f"/proc/{pid}").exists()
     assert run_status(out / "dx=0.01") == "missing"
     log.unlink()
     assert sweep_main([str(f), "--out", str(out), "--python", str(python)]) == 0

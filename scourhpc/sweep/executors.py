@@ -104,7 +104,8 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
     """Run the members that need it, `parallel` at a time; failures are recorded, never raised.
 
     Each attempt writes <member>/attempt.json (command, times, exit code) and stdout.log / stderr.log.
-    On KeyboardInterrupt the running members are stopped (recorded as 'interrupted') and it re-raises;
+    On KeyboardInterrupt or SIGTERM the running members are stopped (recorded as 'interrupted') and it
+    raises KeyboardInterrupt;
     completed members stay completed, so rerunning the sweep continues where it stopped.
     """
     python = python or sys.executable
@@ -133,6 +134,15 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
         tail = f": {msg}" if msg else ""
         log(f"[{len(outcomes)}/{total}] {p.member.name}: {status} (exit {rc}, {elapsed:.1f} s){tail}")
 
+    # members run in their own sessions, so a SIGTERM to the sweep (scheduler, `timeout`, kill) must stop
+    # them explicitly: treat it like Ctrl-C
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        old_term = signal.signal(signal.SIGTERM, _term)
+    except ValueError:   # not the main thread: leave signals alone
+        old_term = None
     try:
         while queue or running:
             while queue and len(running) < parallel:
@@ -144,6 +154,8 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
                 with open(p.dir / "stdout.log", "wb") as out, open(p.dir / "stderr.log", "wb") as err:
                     proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env,
                                             start_new_session=True)
+                attempt["pid"] = proc.pid
+                atomic_write(p.dir / "attempt.json", json.dumps(attempt, indent=1) + "\n")
                 log(f"start {p.member.name}: {shlex.join(cmd)}")
                 running[p.member.name] = (p, proc, time.monotonic(), attempt, cmd)
             time.sleep(poll_s)
@@ -159,10 +171,14 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
                                                            f"exceeded, member stopped\n")
                     finish(p, proc, t0, attempt, "timeout")
     except KeyboardInterrupt:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)   # a second signal must not cut the clean-up short
         for p, proc, t0, attempt, _ in running.values():
             _kill_group(proc, grace_s=5.0)
             finish(p, proc, t0, attempt, "interrupted")
         raise
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
     return outcomes
 
 

@@ -175,6 +175,22 @@ def test_dambreak_matches_one_rank(dambreak_runs, n):
 
 @mpi
 @pytest.mark.mpi
+def test_shifting_matches_one_rank(tmp_path):
+    """Particle shifting reads the neighbours' corrected state after the corrector: halos are refreshed there
+    and made two supports deep (without the refresh the velocities differ by ~2e-3 after 100 steps)."""
+    args = ["dambreak2d", "--end-time", "0.006", "--set", "output.snapshot_interval=0.003",
+            "--set", "physics.shifting=true"]
+    r1 = mpirun(1, tmp_path / "n1", args)
+    r3 = mpirun(3, tmp_path / "n3", args)
+    assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr
+    assert run_json(tmp_path / "n3")["decomposition"]["halo_depth"] >= 2
+    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
+    for k, v in dev.items():
+        assert v <= TOL, (k, v)
+
+
+@mpi
+@pytest.mark.mpi
 def test_parallel_run_directory_contract(dambreak_runs):
     checker = ROOT.parent / "shared" / "tools" / "check_run.py"
     if not checker.is_file():

@@ -15,6 +15,7 @@ need no copy here:
                   deep      halos k x 2h deep for the k neighbour passes of an evaluation: each pass eats 2h of
                             exactness, so the halo values the slab's particles read are exact without any
                             exchange inside the evaluation (chosen automatically for passes we do not know)
+  shifting      (when the plan shifts particles) halos refreshed after the corrector and 2 x 2h deep at least
   compute_dt()  halo accelerations zeroed, the serial dt, then the global MIN over ranks
   step()        the serial step, then migration (owners by coordinate; halos dropped) and every N steps a
                 rebalance (new cuts + migration)
@@ -65,6 +66,7 @@ KNOWN_PASSES = {"stress", "rates"}  # the pipeline whose halo refresh points the
 # stress-pass outputs that a later pass may read from neighbours (absent effects have 1-element placeholders)
 POST_STRESS_FIELDS = ("tau_a", "tau_b", "yielded", "conc")
 DT_LIMITS = ("force", "sound", "viscous", "output time")
+SHIFT_DEPTH = 2  # the shifting pass: concentration, then its gradient, both over neighbours
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
 TAG_BASE = 100
 
@@ -179,6 +181,8 @@ class ParallelSolver(Solver):
         self.timer = HookedTimer(device)
         if self.halo_mode == "exchange" and self.model.passes.stress is not None:
             self.timer.before["rates"] = self._after_stress
+        if getattr(self, "shifter", None) is not None:
+            self.timer.before["shifting"] = self._refresh  # the shift reads the neighbours' corrected state
         self._stale = False  # a predictor ran since the halos were last filled
         self.global_counts = {name: int(np.sum(particles.phase == k)) for k, name in enumerate(self.model.table.names)}
         self.n_global = int(particles.n)
@@ -205,7 +209,10 @@ class ParallelSolver(Solver):
             raise SceneError(f"SCOURHPC_HALO_MODE=exchange: the plan has passes "
                              f"{sorted(set(present) - KNOWN_PASSES)} whose halo outputs the exchange mode does "
                              "not know; use deep or auto")
-        return mode, (1 if mode == "exchange" else len(present))
+        depth = 1 if mode == "exchange" else len(present)
+        if getattr(self, "shifter", None) is not None:
+            depth = max(depth, SHIFT_DEPTH)
+        return mode, depth
 
     # ------------------------------------------------------------------------------------------- helpers
     @property
@@ -353,11 +360,14 @@ class ParallelSolver(Solver):
                        if isinstance(getattr(st, f, None), wp.array) and getattr(st, f).shape[0] == st.capacity)
         self._transfer(fields, self._send_sorted, self._scatter)
 
+    def _refresh(self) -> None:
+        """Halo copies of the owners' current state (every field the passes may read)."""
+        st = self.state
+        self._transfer(tuple(f for f in st.FIELDS if f not in ("posd", "ghost")), self._send_sorted, self._scatter)
+
     def rates(self) -> None:
         if self._stale:  # the corrector evaluation: halos must carry the owners' half-step state
-            st = self.state
-            self._transfer(tuple(f for f in st.FIELDS if f not in ("posd", "ghost")), self._send_sorted,
-                           self._scatter)
+            self._refresh()
         super().rates()
         self._stale = True  # the serial step integrates after every evaluation
 

@@ -126,6 +126,27 @@ def test_histogram_cuts_balance_and_partners():
     assert decomp.slab_extent(c, 0, 0.0, 0.0)[0] == -decomp.BIG
 
 
+def test_slab_subset_keeps_every_particle_field():
+    """Each rank keeps its slab of the built particles with all their fields (a dropped field, e.g. the wall
+    mirrors, would change the physics of every rank count alike, so the N-vs-1 comparisons cannot see it)."""
+    import dataclasses
+
+    from scourhpc.build import build_particles
+    from scourhpc.parallel.solver import subset
+    from scourhpc.phases import build_table
+    from scourhpc.scene import load_scene
+
+    scene = load_scene("dambreak2d")
+    p = build_particles(scene, build_table(scene))
+    mask = p.position[:, 0] > 0.25
+    q = subset(p, mask)
+    assert q.n == int(mask.sum()) > 0
+    for f in dataclasses.fields(p):
+        a = getattr(p, f.name)
+        if isinstance(a, np.ndarray):
+            assert np.array_equal(getattr(q, f.name), a[mask]), f.name
+
+
 # ------------------------------------------------------------------------------------------- MPI runs
 @pytest.fixture(scope="module")
 def dambreak_runs(tmp_path_factory) -> dict[int, Path]:

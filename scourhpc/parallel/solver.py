@@ -27,6 +27,7 @@ send the same particles and the receiver scatters them into the slots the sort g
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -144,9 +145,10 @@ class HookedTimer(PassTimer):
         return super().__call__(name)
 
 
-def _subset(p: Particles, mask: np.ndarray) -> Particles:
-    return Particles(position=p.position[mask], velocity=p.velocity[mask], density=p.density[mask],
-                     phase=p.phase[mask], id=p.id[mask])
+def subset(p: Particles, mask: np.ndarray) -> Particles:
+    """The particles where `mask` holds, every per-particle field of the dataclass kept (wall mirrors, ...)."""
+    return dataclasses.replace(p, **{f.name: getattr(p, f.name)[mask] for f in dataclasses.fields(p)
+                                     if isinstance(getattr(p, f.name), np.ndarray)})
 
 
 class ParallelSolver(Solver):
@@ -167,7 +169,7 @@ class ParallelSolver(Solver):
             cuts = decomp.quantile_cuts(x, R)
         self._set_cuts(cuts)
         mine = decomp.owners(x, self.cuts) == comm.rank
-        super().__init__(scene, device, particles=_subset(particles, mine))
+        super().__init__(scene, device, particles=subset(particles, mine))
         self._set_cuts(self.cuts)  # again, now that the device is known
         self.period = float(self.model.grid.period_x) if self.axis == 0 else 0.0
         self.extent = (float(scene.domain_min[self.axis]), float(scene.domain_max[self.axis]))

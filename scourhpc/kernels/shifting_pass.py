@@ -159,7 +159,10 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
               pos: wp.array(dtype=wp.vec4)):
         """Pass 3: move the float64 master position and refresh the float32 working copy (rho kept)."""
         i = wp.tid()
-        x = posd[i] + wp.vec3d(dr[i])
+        d = dr[i]
+        if d[0] == 0.0 and d[1] == 0.0 and d[2] == 0.0:
+            return  # walls, unyielded sediment: not even re-rounded through origin
+        x = posd[i] + wp.vec3d(d)
         rel = x - origin
         if wp.static(PER):
             px = wp.float64(period_x)

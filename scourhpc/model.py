@@ -23,7 +23,7 @@ class Model:
         self.device = device
         self.table: PhaseTable = build_table(scene)
         self.plan, self.effects = resolve(scene)
-        self.fast_math = fast_math_for(device)
+        self.fast_math = fast_math_for(device, self.plan)
         self.passes = make_passes(self.plan, self.fast_math)
         h = scene.h
         ph = scene.physics

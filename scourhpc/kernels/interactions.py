@@ -80,13 +80,16 @@ class Passes:
         self.wall_velocity = wall_velocity
 
 
-def fast_math_for(device: str) -> bool:
+def fast_math_for(device: str, plan: Plan | None = None) -> bool:
     """fast_math (approximate division and sqrt) on CUDA: 1.45x faster passes on an H200 (BENCHMARKS.md), float32
-    results within rounding of the exact build. Off on the CPU, where the tests compare against float64 references.
-    SCOURHPC_FAST_MATH=0/1 overrides."""
+    results within rounding of the exact build for water scenes. Off on the CPU, where the tests compare against
+    float64 references, and off for sediment plans: erodible_dambreak2d turned NaN within 20 steps on an H200 with
+    it (exact math ran clean; cause not yet found). SCOURHPC_FAST_MATH=0/1 overrides."""
     env = os.environ.get("SCOURHPC_FAST_MATH")
     if env in ("0", "1"):
         return env == "1"
+    if plan is not None and plan.sediment:
+        return False
     return str(device).startswith("cuda")
 
 

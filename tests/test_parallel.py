@@ -351,3 +351,25 @@ def test_rank_failure_stops_the_job(tmp_path, rank):
     i = run_json(out)
     assert i["status"] == "failed" and i["failed_rank"] == rank and "fault injected" in i["error"]
     assert i["steps"] <= 5
+
+
+@mpi
+@pytest.mark.mpi
+def test_sediment_scene_matches_one_rank(tmp_path):
+    """erodible_dambreak2d (coarse): halos carry the sediment fields (yielded flags, concentration, stresses)."""
+    args = ["erodible_dambreak2d", "--end-time", "0.004", "--set", "scene.dx=0.02",
+            "--set", "output.snapshot_interval=0.002", "--set", "output.profile_times=[0.0, 0.004]"]
+    r1 = mpirun(1, tmp_path / "n1", args)
+    assert r1.returncode == 0, r1.stdout + r1.stderr
+    r2 = mpirun(2, tmp_path / "n2", args)
+    assert r2.returncode == 0, r2.stdout + r2.stderr
+    i1, i2 = run_json(tmp_path / "n1"), run_json(tmp_path / "n2")
+    assert i2["ranks"] == 2 and i2["steps"] == i1["steps"] > 50
+    assert i2["mass_final"] == i1["mass_final"] == i1["mass_initial"]
+    dev = compare_runs(tmp_path / "n1", tmp_path / "n2")
+    for k, v in dev.items():
+        assert v <= TOL, (k, v)
+    fa, _ = by_id(snapshots(tmp_path / "n1")[-1])
+    fb, _ = by_id(snapshots(tmp_path / "n2")[-1])
+    assert np.array_equal(fa["yielded"], fb["yielded"])
+    assert np.max(np.abs(fa["concentration"] - fb["concentration"])) <= TOL

@@ -38,6 +38,8 @@ class Monitor:
         self.lo, self.hi = np.array(lo), np.array(hi)
         self.dt_floor = self.cfg.dt_floor
         self.e0: float | None = None
+        # gravity along a periodic axis does work that -m g.x cannot book (x wraps): no energy budget then
+        self.energy_check = not any(sc.gravity["xyz".index(a)] != 0.0 for a in sc.periodic)
         self.ke_scale = 0.0
         self.removed: dict[str, int] = {}
         self.removed_mass: dict[str, float] = {}
@@ -85,7 +87,7 @@ class Monitor:
         if self.e0 is None:
             self.e0 = e
         self.ke_scale = max(self.ke_scale, d["kinetic_energy"], self.ke_floor)
-        if e - self.e0 > self.cfg.energy_growth * self.ke_scale:
+        if self.energy_check and e - self.e0 > self.cfg.energy_growth * self.ke_scale:
             self._fail("energy_growth", f"kinetic + potential energy grew by {e - self.e0:.4g} J (allowed "
                        f"{self.cfg.energy_growth:g} x {self.ke_scale:.4g} J, stability.energy_growth) without a source",
                        lambda h: np.linalg.norm(h["velocity"], axis=1) >= 0.5 * d["max_speed"])

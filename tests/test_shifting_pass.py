@@ -60,13 +60,14 @@ def sound_dt(s: Solver) -> float:
 
 
 def shift_once(s: Solver, dt: float | None = None) -> tuple[np.ndarray, dict, dict]:
-    """One apply on sorted arrays: (posd after - before [n, 2], host fields before, stats)."""
+    """One apply on sorted arrays: (posd after - before [n, dim], host fields before, stats)."""
     s.neighbours()
     st = s.state
+    dim = s.scene.dim
     before = {k: v.copy() for k, v in st.host().items()}  # CPU .numpy() views the device memory
-    x0 = st.posd.numpy()[: st.n, :2].copy()
+    x0 = st.posd.numpy()[: st.n, :dim].copy()
     s.shifter.apply(st, s.cells, sound_dt(s) if dt is None else dt)
-    d = st.posd.numpy()[: st.n, :2] - x0
+    d = st.posd.numpy()[: st.n, :dim] - x0
     d[:, 0] -= NX * DX * np.round(d[:, 0] / (NX * DX))  # periodic wrap
     return d, before, s.shifter.pop_stats()
 
@@ -231,10 +232,30 @@ def test_counts_mass_density_and_velocity_conserved():
 
 # --- against the float64 reference, stats, cap ----------------------------------------------------------------------
 
+def reference_shift(b: dict, table, dt: float, dim: int) -> np.ndarray:
+    """Float64 delta r from the effects' numpy functions: grad C and div r over all particles, free-surface flags
+    and the averaged normal over non-wall particles, band within 2h, D' of eq. 3.19, cap; walls 0."""
+    n = len(b["id"])
+    x = np.c_[b["position"], np.zeros((n, 3 - dim))]
+    u = np.c_[b["velocity"], np.zeros((n, 3 - dim))]
+    ph = b["phase"]
+    vol = table.mass[ph] / b["density"]
+    wall = ph == table.wall_index
+    gc = shn.grad_c_np(x, vol, H, dim)
+    fs = fsn.is_free_surface_np(fsn.div_r_np(x, vol, H, dim), fsn.free_surface_threshold(dim)) * ~wall
+    g_avg = np.zeros_like(gc)
+    g_avg[~wall] = fsn.smoothed_grad_c_np(x[~wall], vol[~wall], gc[~wall], H, dim)
+    band = fsn.near_surface_np(x, fs, 2 * H) * (ph == 0)
+    ref = shn.cap_shift_np(shn.shift_vector_np(gc, fsn.surface_normal_np(g_avg), band,
+                                               shn.shift_coef_np(2.0, H, u, dt)), shn.MAX_SHIFT_FRAC * DX)
+    ref[wall] = 0.0
+    assert fs.sum() > 10 and band.sum() > fs.sum()
+    return ref[:, :dim]
+
+
 def test_pass_matches_float64_reference():
-    """A jittered liquid block on a wall, clear of the periodic seam, random velocities: the pass equals the
-    reference built from the effects' numpy functions (grad C and div r over all particles, free-surface flags and
-    the averaged normal over non-wall particles, band within 2h, eq. 3.19 D', cap)."""
+    """A jittered liquid block on a wall, clear of the periodic seam (the reference needs no images), random
+    velocities: the pass equals the float64 reference."""
     sc = scene([{"x": (4, 20), "y": (0, 8)}], [(0, 16, ["y-"])], 16)
     table = build_table(sc)
     p = build_particles(sc, table)
@@ -244,25 +265,39 @@ def test_pass_matches_float64_reference():
     s = Solver(sc, "cpu", particles=p)
     dt = 0.5 * sound_dt(s)
     d, b, _ = shift_once(s, dt)
-    x = np.c_[b["position"], np.zeros(len(b["id"]))]
-    ph = b["phase"]
-    vol = table.mass[ph] / b["density"]
-    # the liquid (x in 4..20 dx) sees no particle across the periodic seam: the reference needs no images
-    vel = b["velocity"]
-    wall = ph == table.wall_index
-    gc = shn.grad_c_np(x, vol, H, 2)
-    fs = fsn.is_free_surface_np(fsn.div_r_np(x, vol, H, 2), fsn.free_surface_threshold(2)) * ~wall
-    g_avg = np.zeros_like(gc)
-    g_avg[~wall] = fsn.smoothed_grad_c_np(x[~wall], vol[~wall], gc[~wall], H, 2)
-    band = fsn.near_surface_np(x, fs, 2 * H) * (ph == 0)
-    ref = shn.cap_shift_np(shn.shift_vector_np(gc, fsn.surface_normal_np(g_avg), band,
-                                               shn.shift_coef_np(2.0, H, np.c_[vel, np.zeros(len(vel))], dt)),
-                           shn.MAX_SHIFT_FRAC * DX)[:, :2]
-    ref[wall] = 0.0
-    assert fs.sum() > 10 and band.sum() > fs.sum()
+    ref = reference_shift(b, table, dt, 2)
     scale = np.abs(ref).max()
     assert scale > 0.01 * DX
     assert np.abs(d - ref).max() < 2e-3 * scale, np.abs(d - ref).max() / scale
+
+
+def test_pass_matches_float64_reference_3d():
+    """The 3-D variant (free-surface threshold 2.4, z components kept): a jittered 8 x 6 x 5 liquid block on a
+    floor, periodic x, clear of the seam."""
+    d = {"scene": {"name": "shift3d", "dim": 3, "dx": DX, "h_over_dx": 1.5, "end_time": 1.0,
+                   "gravity": [0.0, 0.0, 0.0]},
+         "domain": {"min": [0.0, 0.0, -4 * DX], "max": [16 * DX, 10 * DX, 10 * DX], "periodic": ["x"]},
+         "phases": {"water": {"kind": "liquid", "rho0": 1000.0, "viscosity": 1e-3, "c0": 10.0}},
+         "fluid": [{"phase": "water", "min": [4 * DX, 2 * DX, 0.0], "max": [12 * DX, 8 * DX, 5 * DX]}],
+         "walls": [{"type": "tank", "min": [0.0, 0.0, 0.0], "max": [16 * DX, 10 * DX, 10 * DX], "sides": ["z-"]}],
+         "physics": {"viscosity": "none", "delta_sph": 0.0, "shifting": True}}
+    sc = validate(d)
+    table = build_table(sc)
+    p = build_particles(sc, table)
+    rng = np.random.default_rng(12)
+    liq = p.phase == 0
+    p.position[liq] += rng.uniform(-0.2, 0.2, (int(liq.sum()), 3)) * DX
+    p.velocity[:] = rng.normal(0.0, 1.0, p.velocity.shape)
+    s = Solver(sc, "cpu", particles=p)
+    dt = 0.5 * sound_dt(s)
+    dr, b, st = shift_once(s, dt)
+    ref = reference_shift(b, table, dt, 3)
+    scale = np.abs(ref).max()
+    assert scale > 0.01 * DX and np.abs(ref[:, 2]).max() > 0.1 * scale
+    assert np.abs(dr - ref).max() < 2e-3 * scale, np.abs(dr - ref).max() / scale
+    fs = fsn.div_r_np(b["position"], table.mass[b["phase"]] / b["density"], H, 3) < fsn.free_surface_threshold(3)
+    n_liq = int(liq.sum())
+    assert st["free_surface_fraction"] == pytest.approx(float(np.mean(fs[b["phase"] == 0])), abs=1.5 / n_liq)
 
 
 def test_stats_free_surface_fraction_max_shift_and_cap():

@@ -47,7 +47,8 @@ class Model:
             r.rho0, r.b, r.gamma, r.c0 = t.rho0[k], t.B[k], t.gamma[k], t.c0[k]
             r.mass, r.mu, r.mobile, r.rho_min, r.delta = t.mass[k], t.mu[k], t.mobile[k], t.rho_min[k], t.delta[k]
             r.kind = int(t.kind[k])
-            r.sed, r.alpha_dp, r.kappa_dp, r.hbp_m, r.hbp_n = t.sed[k], t.alpha_dp[k], t.kappa_dp[k], t.hbp_m[k], t.hbp_n[k]
+            r.sed, r.alpha_dp, r.kappa_dp = t.sed[k], t.alpha_dp[k], t.kappa_dp[k]
+            r.hbp_m, r.hbp_n = t.hbp_m[k], t.hbp_n[k]
             r.b_pore, r.gamma_pore, r.darcy, r.c_threshold = t.b_pore[k], t.gamma_pore[k], t.darcy[k], t.c_threshold[k]
             r.mu_liquid, r.les = t.mu_liquid[k], t.les[k]
             rows.append(r)

@@ -89,9 +89,11 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                               "free-surface treatment (Mokos 2014)", {"A": ph.shifting_a}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
-    plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")), pore_pressure=bool(sf.get("pore_pressure")),
+    plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),
+                pore_pressure=bool(sf.get("pore_pressure")),
                 rheology=bool(sf.get("rheology")), seepage=bool(sf.get("seepage")),
-                suspension=bool(sf.get("suspension")),dim=scene.dim, laminar=laminar, artificial=artificial, delta_sph=delta,
+                suspension=bool(sf.get("suspension")), dim=scene.dim, laminar=laminar, artificial=artificial,
+                delta_sph=delta,
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
                 periodic_x=periodic)
     return plan, effects

@@ -3,7 +3,8 @@
 Sampling runs on the device (kernels/sampling.py) over the rank's particles; the host turns kernel sums into
 levels. Water level / free surface: the highest height where the SPH-interpolated fluid fraction
 sum_j V_j W (liquid + sediment) crosses 1/2 on a vertical line, linearly interpolated between samples dx/2 apart
-(a dry line reports the top of the floor: the lowest wall layer it crosses). Bed level: the same with the sediment fraction. Pressure:
+(a dry line reports the top of the floor: the lowest wall layer it crosses). Bed level: the same with the sediment
+fraction. Pressure:
 Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa where no fluid is near).
 """
 
@@ -107,7 +108,8 @@ class Recorders:
             f"{run_dir}/gauges.nc", scene_name=s.name, version=__version__, dim=s.dim,
             gauge_names=[g.name for g in s.gauges],
             gauge_xy=np.array([g.position for g in s.gauges]).reshape(-1, s.dim - 1),
-            probe_names=[p.name for p in s.probes], probe_xyz=np.array([p.position for p in s.probes]).reshape(-1, s.dim),
+            probe_names=[p.name for p in s.probes],
+            probe_xyz=np.array([p.position for p in s.probes]).reshape(-1, s.dim),
             has_front=s.output.front, attrs={"dx": s.dx, "h": s.h}) if write else None
         self.profiles = None
         self.profile_cols = None

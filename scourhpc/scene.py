@@ -526,7 +526,8 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
     ph.done()
     for p in phases:
         if p.kind == "sediment" and sed_flags["seepage"] and p.permeability == 0.0 and p.d50 == 0.0:
-            raise SceneError(f"phases.{p.name}: physics.seepage needs a permeability (hydraulic conductivity, m/s) or a "
+            raise SceneError(f"phases.{p.name}: physics.seepage needs a permeability (hydraulic conductivity, m/s) "
+                             "or a "
                              "d50 (m); give one, or set physics.seepage = false")
     if has_sed and (sed_flags["rheology"] or sed_flags["yield"]) and physics.viscosity != "laminar":
         raise SceneError("physics.viscosity: the sediment rheology needs the stress form; set it to \"laminar\"")
@@ -541,7 +542,8 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
     if stab.check_every < 1:
         raise SceneError(f"stability.check_every = {stab.check_every}: must be >= 1 step")
 
-    return Scene(stability=stab, name=name, description=description, dim=dim, dx=dx, h_over_dx=h_over_dx, end_time=end_time,
+    return Scene(stability=stab, name=name, description=description, dim=dim, dx=dx, h_over_dx=h_over_dx,
+                 end_time=end_time,
                  gravity=gravity, courant=courant, viscous_number=viscous_number, max_velocity=vmax,
                  domain_min=dlo, domain_max=dhi, periodic=periodic, open_sides=open_sides, phases=phases,
                  fluid=fluid, walls=walls, gauges=gauges, probes=probes, sections=sections, output=out,

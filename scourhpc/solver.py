@@ -103,7 +103,8 @@ class Solver:
             with self.timer("stress"):
                 wp.launch(m.passes.wall_velocity, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
                                                                m.sim, m.rows], outputs=[st.uvisc], device=self.device)
-                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.uvisc, st.phase, c.starts, m.grid, m.sim, m.rows,
+                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.uvisc, st.phase, c.starts, m.grid, m.sim,
+                                                        m.rows,
                                                         m.jtab, st.yielded],
                           outputs=[st.tau_a, st.tau_b, st.nu_dt, st.yield_next, st.conc, st.mu_eff], device=self.device)
             st.yielded, st.yield_next = st.yield_next, st.yielded

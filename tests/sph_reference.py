@@ -27,7 +27,8 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
         r2 = r**2
         drho_h = 0.0
         if hydrostatic:
-            drho_h = -t.rho0[phase][:, None] * np.einsum("k,ijk->ij", np.asarray(gravity), xij) / t.c0[phase][:, None] ** 2
+            gx = np.einsum("k,ijk->ij", np.asarray(gravity), xij)
+            drho_h = -t.rho0[phase][:, None] * gx / t.c0[phase][:, None] ** 2
         psi_dot = 2 * (rho[None, :] - rho[:, None] - drho_h) * (-F * r2) / (r2 + 0.1 * h * h)
         drho += coef * np.sum(np.where(same & near, V[None, :] * psi_dot, 0.0), axis=1)
     acc = -np.einsum("j,ij,ijk->ik", m, (p[:, None] + p[None, :]) / (rho[:, None] * rho[None, :]), gw)

@@ -1,6 +1,5 @@
 """hydrostatic2d: a column at rest stays at rest with hydrostatic pressure (FORMULAS.md section 4)."""
 
-import numpy as np
 
 from scourhpc.scene import load_scene
 from scourhpc.solver import Solver

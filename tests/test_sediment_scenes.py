@@ -11,7 +11,8 @@ from scourhpc.solver import Solver
 
 def _bingham(y, G=200.0, mu=1.0, tau0=0.6, H=0.01):
     y0 = tau0 / G
-    return np.where(np.abs(y) > y0, G / (2 * mu) * ((H - y0) ** 2 - (np.abs(y) - y0) ** 2), G / (2 * mu) * (H - y0) ** 2)
+    up = G / (2 * mu) * (H - y0) ** 2
+    return np.where(np.abs(y) > y0, G / (2 * mu) * ((H - y0) ** 2 - (np.abs(y) - y0) ** 2), up)
 
 
 @pytest.mark.slow

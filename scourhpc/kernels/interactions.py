@@ -96,7 +96,6 @@ def fast_math_for(device: str, plan: Plan | None = None) -> bool:
 @functools.cache
 def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     _OPTS = {"fast_math": fast_math}
-    DIM3 = plan.dim == 3
     LAM = plan.laminar
     AV = plan.artificial
     DEL = plan.delta_sph
@@ -260,7 +259,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
 
     @wp.func
     def rate_pair(j: int, xi: wp.vec3, ui: wp.vec3, rho_i: float, p_i: float, ph_i: int, c_i: float,
-                  rho0_i: float, dcoef: float, tau_i: wp.mat33, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                  rho0_i: float, dcoef: float, tau_i: wp.mat33, pos: wp.array(dtype=wp.vec4),
+                  vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3),
                   tau_b: wp.array(dtype=wp.vec3), uvisc: wp.array(dtype=wp.vec3), mu_i: float, sim: Sim, grid: Grid,
                   k_i: float, acc: wp.vec3, drho: float):
@@ -339,12 +339,14 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
                                 acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i,
-                                                      pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i, acc, drho)
+                                                      pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i,
+                                                      acc, drho)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
                             acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i, pos,
-                                                  vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i, acc, drho)
+                                                  vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i, acc,
+                                                  drho)
         if wp.static(GRAV):
             acc += sim.gravity
         acc_out[i] = acc

@@ -43,7 +43,8 @@ def bench(dx: float, setting: str, steps: int, device: str) -> dict:
     n = s.state.n
     ms = 1e3 * wall / steps
     return {"dx": dx, "setting": setting, "particles": n, "steps": steps, "ms_per_step": ms,
-            "particle_steps_per_s": n * steps / wall, "build_s": build, "fast_math": s.model.fast_math, "dt": s.dt, "dt_limit": s.dt_limit,
+            "particle_steps_per_s": n * steps / wall, "build_s": build, "fast_math": s.model.fast_math,
+            "dt": s.dt, "dt_limit": s.dt_limit,
             "ms_per_pass": {k: 1e3 * v / steps for k, v in s.timer.total.items()}}
 
 

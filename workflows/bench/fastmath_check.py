@@ -38,8 +38,9 @@ def main() -> None:
     moving = np.linalg.norm(exact["velocity"], axis=1) > 1e-3
     r = {"dx": a.dx, "steps": a.steps, "time_exact": exact["time"], "time_fast": fast["time"],
          "max_position_diff_m": float(np.abs(exact["position"] - fast["position"]).max()),
-         "rms_velocity_diff_over_rms_velocity": float(np.sqrt(np.mean((exact["velocity"] - fast["velocity"])[moving] ** 2))
-                                                   / np.sqrt(np.mean(exact["velocity"][moving] ** 2))),
+         "rms_velocity_diff_over_rms_velocity": float(
+             np.sqrt(np.mean((exact["velocity"] - fast["velocity"])[moving] ** 2))
+             / np.sqrt(np.mean(exact["velocity"][moving] ** 2))),
          "max_density_rel_diff": float(np.abs(exact["density"] / fast["density"] - 1).max())}
     print(json.dumps(r))
 

@@ -7,12 +7,13 @@ hundredths of h since the sort; a pair that crossed a cell edge near the 2h edge
          included (DBC walls complete the support, so fluid is not shifted into them) -> free-surface flag
          (free_surface.py: div r < 1.5 in 2-D, 2.4 in 3-D) for non-wall particles.
   pass 2 (shift): band flag (a free-surface particle within 2h) and the kernel-averaged normal over non-wall
-         neighbours (a wall particle's own grad C is truncated at the wall's back face and means nothing), then
+         neighbours (pass 1 gives walls no grad C: theirs is cut at the wall's back face and means nothing), then
          delta r = cap(-D' grad C, projected on the surface plane in the band), D' = A h |u| dt (eq. 3.19).
          Only liquid and yielded sediment move; the free-surface treatment is for the liquid only (section 3.3.3:
          "only applied to the liquid phase"); walls and unyielded sediment get delta r = 0.
   pass 3 (apply): posd += delta r (float64 master copy), pos.xyz = posd - origin (float32), x wrapped into the
-         period as integrate.store does; rho (pos.w) and vel are left as they are.
+         period as integrate.store does; rho (pos.w) and vel are left as they are, and particles with
+         delta r = 0 (walls, unyielded sediment) are not written at all.
 
 Statistics (free-surface fraction of the liquid, largest shift) are device reductions; the host reads them only
 in `stats()` / `pop_stats()`, so a step costs no extra host sync.
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import warp as wp
@@ -33,6 +34,10 @@ from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, sh
 from scourhpc.kernels.interactions import PhaseRow, Sim
 from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo
 from scourhpc.kernels.reduce import REDUCE_THREADS
+
+if TYPE_CHECKING:
+    from scourhpc.kernels.neighbours import CellList
+    from scourhpc.model import Model, State
 
 
 @dataclass(frozen=True)
@@ -198,7 +203,7 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
 class ShiftPass:
     """Shifting of eqs. 3.18-3.19 on a solver's state; `apply` after the corrector, once per step."""
 
-    def __init__(self, model: Any):
+    def __init__(self, model: Model):
         self.model = model
         self.device = model.device
         scene = model.scene
@@ -220,7 +225,7 @@ class ShiftPass:
         self.fs = wp.zeros(self.capacity, dtype=float, device=d)
         self.dr = wp.zeros(self.capacity, dtype=wp.vec3, device=d)
 
-    def compute(self, state: Any, cells: Any, dt: float) -> None:
+    def compute(self, state: State, cells: CellList, dt: float) -> None:
         """Passes 1-2: fill grad_c, fs (free-surface flags) and dr (the shift) for the first state.n slots."""
         m, k, n = self.model, self.kernels, state.n
         self._reserve(n)
@@ -230,7 +235,7 @@ class ShiftPass:
                                       m.rows, m.jtab, self.grad_c, self.fs, self.a, float(dt), self.max_len],
                   outputs=[self.dr], device=self.device)
 
-    def apply(self, state: Any, cells: Any, dt: float) -> None:
+    def apply(self, state: State, cells: CellList, dt: float) -> None:
         """Shift the moving particles of `state` by eq. 3.18 (cells: the step's cell list, sorted arrays)."""
         n = state.n
         if n == 0:

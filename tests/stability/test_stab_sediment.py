@@ -5,7 +5,6 @@ injected NaN (aligned with a check: CLI exit 3, run.json, resume; and between tw
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -149,9 +148,12 @@ def hbp_rest(request, tmp_path_factory):
 
 
 def test_hbp_at_zero_strain_rate(hbp_rest):
-    """The block sits for 0.1 s (viscous-limited steps: ~1200). Bounds: no spurious motion (every particle within
-    0.05 dx of its start, speeds below 1e-3 m/s after the first 0.02 s), the apparent viscosity finite and at
-    its zero-rate plateau, the step limited by it (h^2 / 8 nu_eff, not the nominal mu)."""
+    """The block sits for 0.1 s, ~1170 steps limited by the plateau viscosity. Measured on the dev VM (both n):
+    largest displacement 2.4e-5 m = 0.0024 dx, speeds <= 4.8e-4 m/s (3.2e-4 after 0.02 s), mu_eff 468-500 Pa s
+    (n = 1.2) and 469-517 Pa s (n = 0.5; 571 at exactly zero rate), dt 8.4e-5-8.7e-5 s. Bounds: displacement
+    <= 0.01 dx; speed <= 1e-3 m/s after 0.02 s; mu_eff finite, >= 0.9 tau_y m / 2 and <= 1.01 x its zero-rate
+    value; the step viscous-limited by mu_eff (<= h^2 / 8 (0.9 tau_y m / 2 / rho), where the nominal mu would
+    allow the 2.6x longer sound step)."""
     n, mu, d, s, ini, x0, rec, info = hbp_rest
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()
@@ -159,19 +161,255 @@ def test_hbp_at_zero_strain_rate(hbp_rest):
     t, dt, lim, umax, mue_min, mue_max = (np.array(v) if k not in (2,) else v for k, v in enumerate(zip(*rec)))
     o = np.argsort(h["id"])
     disp = np.linalg.norm(h["position"][o] - x0, axis=1)
-    plateau = 0.5 * 100.0 * 10.0 + mu * (4e-12 if n < 1 else 0.0) ** (0.5 * (n - 1)) if n < 1 else 500.0
+    yield_plateau = 0.5 * 100.0 * 10.0  # tau_y m / 2
+    # the largest mu_eff at zero rate: the power-law part floored at II_D = 1e-12 for n < 1, ~0 for n > 1
+    plateau = yield_plateau + (mu * 4e-12 ** (0.5 * (n - 1)) if n < 1 else 2 * mu)
     late = t >= 0.02
     free = np.array([x != "output time" for x in lim])
-    dt_plateau = s.scene.viscous_number * s.scene.h**2 / (plateau / 1540.0)
+    dt_plateau = s.scene.viscous_number * s.scene.h**2 / (0.9 * yield_plateau / 1540.0)
     print(f"\nHBP at rest n = {n}, mu = {mu}: {info['steps']} steps ({', '.join(sorted(set(lim)))}), dt "
           f"{dt[free].min():.3e}-{dt[free].max():.3e} (h^2/8 nu_plateau {dt_plateau:.3e}); max displacement "
           f"{disp.max():.3e} m = {disp.max() / s.scene.dx:.4f} dx; max speed {umax.max():.3e} (after 0.02 s "
           f"{umax[late].max():.3e}) m/s; mu_eff {mue_min.min():.2f}-{mue_max.max():.2f} Pa s (plateau "
           f"{plateau:.2f}); density dev {num['density_deviation']:.4f}")
-    assert disp.max() <= 0.05 * s.scene.dx
+    assert disp.max() <= 0.01 * s.scene.dx
     assert umax[late].max() <= 1e-3
-    assert np.all(np.isfinite(mue_max)) and mue_max.max() <= 1.01 * plateau and mue_min.min() >= 0.9 * plateau
-    assert np.all(dt[free] <= dt_plateau * 1.01)
+    assert np.all(np.isfinite(mue_max)) and mue_max.max() <= 1.01 * plateau
+    assert mue_min.min() >= 0.9 * yield_plateau  # on the Papanastasiou plateau, m s << 1
+    assert "viscous" in lim and np.all(dt[free] <= dt_plateau)  # limited by mu_eff, not by the nominal mu
+
+
+# ------------------------------------------------------------------------------------------ Vand threshold
+VAND_MAX = 0.3
+
+
+def cloud_scene(fraction: float, end: float = 0.02, seed: int = 7) -> dict:
+    """A loose cloud: in the 0.2 x 0.2 m middle of a 0.4 m water tank, a random `fraction` of the lattice nodes
+    holds sediment (one-node blocks declared before the water block, which fills the rest), cohesionless,
+    otherwise the erodible dam break's sediment; dx = 0.02 m. Inside the cloud c_v (eq. 3.40) scatters around
+    `fraction`, so 0.27 and 0.33 put particles just below and just above Vand's threshold 0.3."""
+    dx = 0.02
+    rng = np.random.default_rng(seed)
+    nodes = [(i, j) for i in range(5, 15) for j in range(7, 17)]
+    pick = rng.choice(len(nodes), size=round(fraction * len(nodes)), replace=False)
+    blocks = [{"phase": "sediment", "min": [nodes[k][0] * dx, nodes[k][1] * dx],
+               "max": [(nodes[k][0] + 1) * dx, (nodes[k][1] + 1) * dx], "velocity": [0.0, -0.2]} for k in sorted(pick)]
+    return sediment_scene(dx, end, [*blocks, {"phase": "water", "min": [0.0, 0.0], "max": [0.4, 0.4]}],
+                          ((0.0, 0.0), (0.4, 0.45)), ((-0.1, -0.1), (0.5, 0.5)), sed={"cohesion": 0.0})
+
+
+def vand(mu: float, c) -> np.ndarray:
+    c = np.clip(np.asarray(c, np.float64), 0.0, VAND_MAX)
+    return mu * np.exp(2.5 * c / (1.0 - 39.0 / 64.0 * c))
+
+
+def fresh_stress(s) -> dict:
+    """Re-evaluate the stress pass on the current state (so p, rho, mu_eff, tau, c_v and the yield flags belong
+    to one evaluation) and return them for the sediment rows."""
+    s.neighbours()
+    s.rates()
+    st = s.state
+    n = st.n
+    h = st.host()
+    out = {k: h[k] for k in ("id", "phase", "density", "pressure", "position", "velocity")}
+    out["mu_eff"] = st.mu_eff.numpy()[:n].astype(np.float64)
+    out["tau"] = np.c_[st.tau_a.numpy()[:n], st.tau_b.numpy()[:n]].astype(np.float64)
+    out["yielded"] = st.yielded.numpy()[:n] > 0.5
+    out["conc"] = st.conc.numpy()[:n].astype(np.float64) if s.model.plan.suspension else np.zeros(n)
+    return out
+
+
+@pytest.fixture(scope="module", params=[0.27, 0.33], ids=["below", "above"])
+def cloud(request, tmp_path_factory):
+    f = request.param
+    d = cloud_scene(f)
+    s = solver_for(d)
+    ini = initial_of(s)
+    mu_l = s.model.table.mu[0]
+    k_sed = s.model.table.names.index("sediment")
+
+    def probe(s, r):
+        e = fresh_stress(s)
+        sd = e["phase"] == k_sed
+        v = sd & e["yielded"] & (e["conc"] < VAND_MAX)  # Vand's particles (eq. 3.42)
+        hb = sd & e["yielded"] & (e["conc"] >= VAND_MAX)
+        err = float(np.max(np.abs(e["mu_eff"][v] / vand(mu_l, e["conc"][v]) - 1))) if v.any() else 0.0
+        return {"t": s.time, "dt": s.dt, "lim": s.dt_limit, "n_vand": int(v.sum()), "n_hbp": int(hb.sum()),
+                "n_sed": int(sd.sum()), "vand_err": err, "mu_vand_max": float(e["mu_eff"][v].max()) if v.any() else 0,
+                "c": e["conc"][sd & e["yielded"]], "umax": r["max_speed"],
+                "us": float(np.max(np.linalg.norm(e["velocity"][sd], axis=1)))}
+
+    rec = sample_at_checks(s, probe)
+    info = s.run(tmp_path_factory.mktemp("cloud") / "run", progress=False)
+    return f, d, s, ini, rec, info
+
+
+def test_vand_near_threshold(cloud):
+    """Yielded sediment below c_v = 0.3 takes Vand's viscosity mu_l exp(2.5 c / (1 - 39/64 c)) (<= 2.72 mu_l at
+    the threshold), at and above it the HBP law; the cloud stays finite and slow."""
+    f, d, s, ini, rec, info = cloud
+    assert info["status"] == "completed", info.get("diagnostic")
+    h = s.state.host()
+    num = assert_healthy(h, s.model.table, s.scene.stability.density_band, ini, info.get("outflow"), info, "cloud")
+    c = np.concatenate([r["c"] for r in rec])
+    near = np.mean(np.abs(c - VAND_MAX) < 0.05)
+    mu_l = s.model.table.mu[0]
+    print(f"\nVand cloud {f}: {info['steps']} steps, dt {min(r['dt'] for r in rec):.3e}-{max(r['dt'] for r in rec):.3e}"
+          f" ({', '.join(sorted({r['lim'] for r in rec}))}); yielded sediment c_v {c.min():.3f}-{c.max():.3f} "
+          f"(mean {c.mean():.3f}, {100 * near:.0f} % within 0.05 of 0.3); Vand particles per sample "
+          f"{min(r['n_vand'] for r in rec)}-{max(r['n_vand'] for r in rec)}, HBP "
+          f"{min(r['n_hbp'] for r in rec)}-{max(r['n_hbp'] for r in rec)} of {rec[0]['n_sed']}; max |mu / Vand - 1| "
+          f"{max(r['vand_err'] for r in rec):.2e}; Vand mu max {max(r['mu_vand_max'] for r in rec) / mu_l:.3f} mu_l; "
+          f"max speed {max(r['umax'] for r in rec):.4f} m/s (sediment {max(r['us'] for r in rec):.4f}); "
+          f"density dev {num['density_deviation']:.4f}")
+    assert sum(r["n_vand"] for r in rec) > 0 and sum(r["n_hbp"] for r in rec) > 0  # both sides of the threshold
+    assert near > 0.2
+    assert max(r["vand_err"] for r in rec) <= 1e-5
+    assert max(r["mu_vand_max"] for r in rec) <= vand(mu_l, VAND_MAX) * (1 + 1e-6)
+    assert max(r["umax"] for r in rec) <= 0.2 + G * s.time  # the initial speed plus free fall, at most
+
+
+# ---------------------------------------------------------------------------------- Drucker-Prager tension
+def tension_scene(cohesion: float, v: float = 1.0, end: float = 0.05) -> dict:
+    """Two 0.1 x 0.06 m sediment blocks on a bed, side by side, given +-v along x at t = 0: the seam and, with the
+    rarefaction, the blocks go into tension (negative skeleton pressure). phi = 31 deg, c = 100 Pa (the erodible
+    values) or 0, HBP with mu = 1 Pa s, m = 1 s, n = 1 so that the yield part of the apparent viscosity can be read
+    back from mu_eff; dx = 0.01 m; the water phase is declared (pore pressure uses its B) but holds no particle."""
+    blocks = [{"phase": "sediment", "min": [-0.1, 0.0], "max": [0.0, 0.06], "velocity": [-v, 0.0]},
+              {"phase": "sediment", "min": [0.0, 0.0], "max": [0.1, 0.06], "velocity": [v, 0.0]}]
+    return sediment_scene(0.01, end, blocks, ((-0.3, 0.0), (0.3, 0.1)), ((-0.4, -0.1), (0.4, 0.2)),
+                          sed={"viscosity": 1.0, "hbp_m": 1.0, "hbp_n": 1.0, "cohesion": cohesion})
+
+
+@pytest.fixture(scope="module", params=[100.0, 0.0], ids=["c100", "c0"])
+def tension(request, tmp_path_factory):
+    from scourhpc.effects.yield_dp import dp_alpha_kappa
+
+    d = tension_scene(request.param)
+    s = solver_for(d)
+    ini = initial_of(s)
+    t = s.model.table
+    k = t.names.index("sediment")
+    alpha, kappa = dp_alpha_kappa(31.0, request.param)
+    mu, m = 1.0, 1.0
+
+    def probe(s, r):
+        e = fresh_stress(s)
+        sd = e["phase"] == k
+        rho, p = e["density"][sd], e["pressure"][sd]
+        p_pw = t.b_pore[k] * ((rho / t.rho0[k]) ** t.gamma_pore[k] - 1.0)  # eq. 3.33
+        p_eff = p - p_pw  # eq. 3.31
+        tau_y = np.maximum(0.0, -alpha * np.maximum(p_eff, 0.0) + kappa)  # eq. 3.30, no tension
+        raw = -alpha * p_eff + kappa  # the strength were tension not clamped
+        mu_e = e["mu_eff"][sd]
+        ta = e["tau"][sd]
+        ee = (np.sum(ta[:, :3] ** 2, axis=1) + 2 * np.sum(ta[:, 3:] ** 2, axis=1)) / (2 * mu_e) ** 2
+        s_rate = np.sqrt(0.5 * ee)  # sqrt(II_D), eq. 3.26
+        x = m * s_rate
+        g = np.where(x > 1e-8, -np.expm1(-x) / np.where(x > 0, x, 1), 1.0)
+        hbp = ~(e["yielded"][sd] & (e["conc"][sd] < t.c_threshold[k]))  # not Vand's
+        tau_read = (2 * mu_e - 2 * mu) / (m * g)  # |tau_y| the solver used, from eq. 3.35
+        ok = hbp
+        return {"t": s.time, "p_eff_min": float(p_eff.min()), "n_tension": int(np.sum(p_eff < 0)),
+                "n_negative_raw": int(np.sum(raw < 0)), "raw_min": float(raw.min()), "n_read": int(ok.sum()),
+                "read_err": float(np.max(np.abs(tau_read[ok] - tau_y[ok]) - 1e-2 * tau_y[ok])) if ok.any()
+                else 0.0, "tau_read_min": float(tau_read[ok].min()) if ok.any() else np.nan,
+                "yielded": float(e["yielded"][sd].mean()), "umax": r["max_speed"],
+                "y_min": float(e["position"][sd, 1].min())}
+
+    rec = sample_at_checks(s, probe)
+    info = s.run(tmp_path_factory.mktemp("tension") / "run", progress=False)
+    return d, s, ini, rec, info, kappa
+
+
+def test_drucker_prager_tension(tension):
+    """Blocks pulled apart at 2 x 1 m/s: the skeleton pressure goes negative; the yield strength that the run
+    uses (read back from the HBP viscosity) is the clamped tau_y = max(0, -alpha max(p_eff, 0) + kappa) >= kappa,
+    never the negative strength that the unclamped DP line would give there."""
+    d, s, ini, rec, info, kappa = tension
+    assert info["status"] == "completed", info.get("diagnostic")
+    h = s.state.host()
+    num = assert_healthy(h, s.model.table, s.scene.stability.density_band, ini, info.get("outflow"), info, "tension")
+    print(f"\nDP tension c = {d['phases']['sediment']['cohesion']}: {info['steps']} steps; min p_eff "
+          f"{min(r['p_eff_min'] for r in rec):.1f} Pa; particles in "
+          f"tension per sample {min(r['n_tension'] for r in rec)}-{max(r['n_tension'] for r in rec)} of "
+          f"{ini['counts']['sediment']}; where the unclamped strength would be negative: "
+          f"{max(r['n_negative_raw'] for r in rec)} (down to {min(r['raw_min'] for r in rec):.1f} Pa); strength read "
+          f"back on {min(r['n_read'] for r in rec)}-{max(r['n_read'] for r in rec)} particles, min "
+          f"{np.nanmin([r['tau_read_min'] for r in rec]):.2f} Pa (kappa {kappa:.2f}), max |read - tau_y| - 1 % "
+          f"tau_y {max(r['read_err'] for r in rec):.2e} Pa; yielded fraction {min(r['yielded'] for r in rec):.3f}-"
+          f"{max(r['yielded'] for r in rec):.3f}; max speed {max(r['umax'] for r in rec):.3f} m/s; density dev "
+          f"{num['density_deviation']:.4f}")
+    assert max(r["n_negative_raw"] for r in rec) > 0  # the case does reach the tension the clamp is for
+    assert min(r["n_read"] for r in rec) > 0
+    assert max(r["read_err"] for r in rec) <= 0.5  # Pa, beyond 1 % of tau_y
+    assert np.nanmin([r["tau_read_min"] for r in rec]) >= kappa * (1 - 1e-2) - 0.5
+    assert max(r["umax"] for r in rec) <= 1.0 * (1 + 1e-3)  # tension decelerates the blocks, never flings them
+    assert min(r["y_min"] for r in rec) >= 0.0  # no sediment inside the bed wall
+
+
+# --------------------------------------------------------------------------- density ratio 2.65 at rest
+def ratio_scene(variant: str, end: float = 0.3) -> dict:
+    """0.1 m of water over a 0.1 m bed of rho0 = 2650 kg/m^3 (ratio 2.65), 0.2 m wide, dx = 0.02 m, at rest
+    from the lithostatic start. "bed": the erodible model (DP yield, pore pressure, HBP with mu_s = 5000 Pa s,
+    seepage, suspension; cohesionless), which holds the bed unyielded; "fluid": no yield criterion, the sediment
+    a heavy HBP fluid (tau_y = 0, mu = 1 Pa s, m = 0.01 s) that is free to move at the interface."""
+    bed = [{"phase": "sediment", "min": [0.0, 0.0], "max": [0.2, 0.1]},
+           {"phase": "water", "min": [0.0, 0.1], "max": [0.2, 0.2]}]
+    geo = (((0.0, 0.0), (0.2, 0.25)), ((-0.1, -0.1), (0.3, 0.3)))
+    if variant == "bed":
+        return sediment_scene(0.02, end, bed, *geo, sed={"rho0": 2650.0, "cohesion": 0.0})
+    d = sediment_scene(0.02, end, bed, *geo, sed={"rho0": 2650.0, "yield_stress": 0.0, "viscosity": 1.0,
+                                                   "hbp_m": 0.01},
+                       physics={"yield": False, "pore_pressure": False, "seepage": False, "suspension": False,
+                                "rheology": True})
+    d["phases"]["water"]["viscosity"] = 1.0e-3
+    return d
+
+
+@pytest.fixture(scope="module", params=["bed", "fluid"])
+def ratio(request, tmp_path_factory):
+    d = ratio_scene(request.param)
+    s = solver_for(d)
+    ini = initial_of(s)
+    p = s.particles
+    dx = s.scene.dx
+    ws, wk = s.model.table.names.index("sediment"), s.model.table.names.index("water")
+    top = p.id[(p.phase == ws) & (p.position[:, 1] > p.position[p.phase == ws, 1].max() - 0.5 * dx)]
+    bot = p.id[(p.phase == wk) & (p.position[:, 1] < p.position[p.phase == wk, 1].min() + 0.5 * dx)]
+
+    def probe(s, r):
+        h = s.state.host()
+        o = np.argsort(h["id"])
+        y = h["position"][o, 1]
+        return s.time, float(y[top].mean()), float(y[bot].mean()), r["kinetic_energy"], r["max_speed"]
+
+    rec = np.array(sample_at_checks(s, probe))
+    rec = sample_at_checks(s, probe)
+    y0 = (float(p.position[np.isin(p.id, top), 1].mean()), float(p.position[np.isin(p.id, bot), 1].mean()))
+    info = s.run(tmp_path_factory.mktemp("ratio") / "run", progress=False)
+    return request.param, d, s, ini, y0, np.array(rec), info
+
+
+def test_density_ratio_at_rest(ratio):
+    """The interface (midway between the top sediment and the bottom water layer) does not drift, the two layers
+    do not open a gap, nothing moves."""
+    variant, d, s, ini, y0, rec, info = ratio
+    assert info["status"] == "completed", info.get("diagnostic")
+    h = s.state.host()
+    num = assert_healthy(h, s.model.table, s.scene.stability.density_band, ini, info.get("outflow"), info, "ratio")
+    dx = s.scene.dx
+    t, ys, yw, ke, umax = rec.T
+    mid0, gap0 = 0.5 * (y0[0] + y0[1]), y0[1] - y0[0]
+    mid, gap = 0.5 * (ys + yw), yw - ys
+    print(f"\ndensity ratio 2.65 ({variant}): {info['steps']} steps; interface {mid0:.5f} -> {mid[-1]:.5f} m "
+          f"(drift {(mid[-1] - mid0) / dx:+.4f} dx, max {np.max(np.abs(mid - mid0)) / dx:.4f} dx); sediment top "
+          f"{(ys[-1] - y0[0]) / dx:+.4f} dx, water bottom {(yw[-1] - y0[1]) / dx:+.4f} dx; gap growth "
+          f"{(gap.max() - gap0) / dx:.4f} dx; KE max {ke.max():.3e} J, end {ke[-1]:.3e} J; max speed "
+          f"{umax.max():.4f} m/s; density dev {num['density_deviation']:.4f}")
+    assert np.max(np.abs(mid - mid0)) <= 0.01 * dx
+    assert gap.max() - gap0 <= 0.15 * dx
+    assert umax[t > 0.1].max() <= 0.02
 
 
 # -------------------------------------------------------------------------------------------- fault cases
@@ -179,6 +417,9 @@ FAULT_CASES = {
     # name: (scene, phase of the faulty particle, end time of the fault variant, of the unaligned variant)
     "viscosity_contrast": (lambda: contrast_scene(), "sediment", 0.003, 0.003),
     "hbp_rest": (lambda: hbp_rest_scene(0.5, 0.1), "sediment", 0.004, 0.004),
+    "vand_threshold": (lambda: cloud_scene(0.33), "sediment", 0.002, 0.002),
+    "dp_tension": (lambda: tension_scene(100.0), "sediment", 0.012, 0.012),
+    "density_ratio": (lambda: ratio_scene("bed"), "water", 0.013, 0.013),
 }
 
 
@@ -203,4 +444,3 @@ def test_fault_between_checks(case, tmp_path):
     print(f"\n{case}: NaN at step {CE + 3}: {dg['check']} at {dg['step']}")
 
 
-_ = copy  # used by later cases

@@ -384,7 +384,6 @@ def ratio(request, tmp_path_factory):
         y = h["position"][o, 1]
         return s.time, float(y[top].mean()), float(y[bot].mean()), r["kinetic_energy"], r["max_speed"]
 
-    rec = np.array(sample_at_checks(s, probe))
     rec = sample_at_checks(s, probe)
     y0 = (float(p.position[np.isin(p.id, top), 1].mean()), float(p.position[np.isin(p.id, bot), 1].mean()))
     info = s.run(tmp_path_factory.mktemp("ratio") / "run", progress=False)

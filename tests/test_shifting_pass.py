@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import warp as wp
 
 from scourhpc.build import build_particles
 from scourhpc.effects import free_surface as fsn
@@ -347,7 +346,5 @@ def test_solver_calls_the_pass_once_per_step(monkeypatch):
     calls = []
     orig = s.shifter.apply
     monkeypatch.setattr(s.shifter, "apply", lambda *a: (calls.append(a[2]), orig(*a)))
-    for _ in range(3):
-        s.step()
-    assert calls == pytest.approx([s.dt] * 3) and s.shifter.applies == 3
-    wp.synchronize()
+    dts = [s.step() for _ in range(3)]
+    assert calls == dts and s.shifter.applies == 3  # with the step's own dt (D' of eq. 3.19)

@@ -231,3 +231,28 @@ def unaligned_fault(d: dict, tmp: Path, pid: int, step: int, check_every: int, e
     assert step <= dg["step"] < step + check_every, msg
     assert pid in [w["id"] for w in dg["worst"]], msg
     return dg
+
+
+# ------------------------------------------------------------------------------------------------- MPI
+def mpiexec() -> str | None:
+    import shutil
+
+    cand = Path(sys.executable).parent / "mpiexec"
+    return str(cand) if cand.exists() else shutil.which("mpiexec")
+
+
+def mpi_ready() -> bool:
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        return False
+    return mpiexec() is not None
+
+
+def mpirun(n: int, args: list[str], env_extra: dict | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
+    """`mpiexec -n N python -m scourhpc ...` (as tests/test_parallel.py launches it), SCOURHPC_* from env_extra only."""
+    e = {k: v for k, v in os.environ.items() if not k.startswith("SCOURHPC_")}
+    e.update(PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""), PYTHONUNBUFFERED="1")
+    e.update(env_extra or {})
+    return subprocess.run([mpiexec(), "-n", str(n), sys.executable, "-m", "scourhpc", *args], capture_output=True,
+                          text=True, cwd=ROOT, env=e, timeout=timeout)

@@ -1,0 +1,188 @@
+"""Fast slab crossing under MPI (issue 7): a free block of water at the speed the sound-speed step allows
+(u dt = 0.2 h per step: 2/3 of the Courant distance 0.3 h, 80 % of the halo skin 0.25 h) crosses every slab
+face with 2 and 3 ranks: all particles arrive, with the same count and mass, in the state of the 1-rank run.
+Plus the faults under MPI: a NaN planted on rank 1, a raising rank, and resuming after both."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from stab_common import (
+    assert_finite,
+    assert_healthy,
+    initial_of,
+    mpi_ready,
+    mpirun,
+    run_json,
+    snapshot_by_id,
+    solver_for,
+    write_scene,
+)
+
+from scourhpc.io import latest_snapshot
+
+pytestmark = [pytest.mark.mpi, pytest.mark.skipif(not mpi_ready(), reason="needs mpi4py and an mpiexec (mpich)")]
+CE = 10
+U, C0 = 40.0, 60.0
+TOL = 1e-5  # relative to the field's largest magnitude in the 1-rank run (tests/test_parallel.py)
+UNIFORM = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
+
+
+def crossing(end: float = 0.01625) -> dict:
+    """A 0.2 x 0.1 m block (200 particles, dx = 0.01 m) at 40 m/s with c0 = 60 m/s, no gravity, no walls, in a
+    1 m domain: it travels 0.65 m (217 steps), from x in [0.04, 0.24] to [0.69, 0.89]."""
+    return {"scene": {"name": "crossing", "description": "a free block through every slab face", "dim": 2,
+                      "dx": 0.01, "end_time": end, "gravity": [0.0, 0.0]},
+            "domain": {"min": [0.0, -0.05], "max": [1.0, 0.15]},
+            "phases": {"water": {"kind": "liquid", "rho0": 1000.0, "viscosity": 1.0e-3, "c0": C0}},
+            "fluid": [{"phase": "water", "min": [0.04, 0.0], "max": [0.24, 0.1], "velocity": [U, 0.0]}],
+            "output": {"gauge_interval": end / 5, "snapshot_interval": end / 5},
+            "stability": {"check_every": CE}}
+
+
+def run_args(scene, out, *more) -> list[str]:
+    return ["run", str(scene), "--device", "cpu", "--out", str(out), "--no-progress", *more]
+
+
+def snaps(run) -> list:
+    return sorted((run / "particles").glob("snap_*.h5"))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("crossing")
+    d = crossing()
+    scene = write_scene(d, base / "crossing.toml")
+    s = solver_for(d)
+    ini = initial_of(s)
+    ref = s.run(base / "n1", progress=False)  # the 1-rank (serial) reference
+    out = {1: (base / "n1", ref)}
+    for n in (2, 3):
+        r = mpirun(n, run_args(scene, base / f"n{n}"), UNIFORM)
+        assert r.returncode == 0, r.stdout + r.stderr
+        out[n] = (base / f"n{n}", run_json(base / f"n{n}"))
+    return d, s, ini, out
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_fast_slab_crossing(runs, n):
+    d, s, ini, out = runs
+    ref_dir, ref = out[1]
+    run, info = out[n]
+    assert info["status"] == "completed" and info["ranks"] == n
+    assert info["particles"] == ref["particles"]
+    assert info["mass_final"] == info["mass_initial"] == ref["mass_initial"]
+    assert info["steps"] == ref["steps"]
+    cuts = np.asarray(info["decomposition"]["cuts_final"])
+    first, _ = snapshot_by_id(snaps(run)[0])
+    last, a = snapshot_by_id(snaps(run)[-1])
+    assert_healthy(last, s.model.table, s.scene.stability.density_band, ini, None, info, f"{n} ranks")
+    assert np.array_equal(first["id"], last["id"]) and len(last["id"]) == 200  # all arrive, none twice
+    assert np.all(np.searchsorted(cuts, first["position"][:, 0], side="right") == 0)
+    assert np.all(np.searchsorted(cuts, last["position"][:, 0], side="right") == n - 1)  # every face crossed
+    dev = {}
+    for sa, sb in zip(snaps(ref_dir), snaps(run), strict=True):
+        fa, aa = snapshot_by_id(sa)
+        fb, ab = snapshot_by_id(sb)
+        assert aa["time"] == ab["time"] and np.array_equal(fa["id"], fb["id"])
+        for k in ("position", "velocity", "density", "pressure"):
+            dev[k] = max(dev.get(k, 0.0), float(np.max(np.abs(fb[k] - fa[k])) / np.max(np.abs(fa[k]))))
+    step = U * info["simulated_time"] / info["steps"]
+    print(f"\ncrossing, {n} ranks: {info['steps']} steps, u dt = {step / s.scene.h:.3f} h per step, skin warnings "
+          f"{info['decomposition']['skin_warnings']}, cuts {cuts.round(3).tolist()}; max relative deviation from "
+          f"1 rank {dev}")
+    assert step <= 0.25 * s.scene.h  # within the halo skin
+    for k, v in dev.items():
+        assert v <= TOL, (k, v)
+    assert np.allclose(last["velocity"][:, 0], U, rtol=1e-3)
+
+
+# --------------------------------------------------------------------------------------------- MPI faults
+PID = 150  # x-major lattice ids: 150 lies in the right half of the block, on rank 1 with balanced slabs
+
+
+@pytest.fixture(scope="module")
+def nan_run(tmp_path_factory):
+    """2 ranks (balanced slabs: the block is split between them), NaN planted in particle 150 (rank 1) at step
+    CE = 10, the first check of the scene (stability.check_every = 10)."""
+    base = tmp_path_factory.mktemp("mpi_nan")
+    scene = write_scene(crossing(), base / "crossing.toml")
+    r = mpirun(2, run_args(scene, base / "faulty"), {"SCOURHPC_FAULT": f"nan:{CE}:{PID}"})
+    return scene, base, r
+
+
+def test_mpi_nan_exit_code_and_diagnostic(nan_run):
+    scene, base, r = nan_run
+    info = run_json(base / "faulty")
+    assert r.returncode == 3, (r.returncode, r.stderr[-2000:])
+    assert info["status"] == "unstable"
+    d = info["diagnostic"]
+    assert d["check"] == "non_finite"
+    ids = [w["id"] for w in d["worst"]]
+    assert ids[0] == PID and d["worst"][0]["rank"] == 1, d["worst"]
+
+
+def test_mpi_nan_caught_within_check_every(nan_run):
+    scene, base, r = nan_run
+    d = run_json(base / "faulty")["diagnostic"]
+    print(f"\nMPI NaN at step {CE}: caught at step {d['step']} (scene stability.check_every = {CE})")
+    assert CE <= d["step"] < 2 * CE, d["step"]
+
+
+def test_mpi_nan_leaves_last_good_snapshot(nan_run):
+    scene, base, r = nan_run
+    d = run_json(base / "faulty")["diagnostic"]
+    snap = d.get("last_good_snapshot")
+    assert snap and latest_snapshot(base / "faulty") == snap, (snap, d.get("last_good"))
+
+
+def test_mpi_nan_resume_completes(nan_run):
+    scene, base, r = nan_run
+    r2 = mpirun(2, run_args(scene, base / "resumed", "--resume", str(base / "faulty")))
+    assert r2.returncode == 0, r2.stderr[-3000:]
+    info = run_json(base / "resumed")
+    assert info["status"] == "completed"
+    f0, a0 = snapshot_by_id(snaps(base / "resumed")[0])
+    fl, _ = snapshot_by_id(snaps(base / "resumed")[-1])
+    assert_finite(f0, "resumed start")
+    assert_finite(fl, "resumed end")
+    assert np.array_equal(f0["id"], fl["id"]) and len(fl["id"]) == 200
+    print(f"\nMPI NaN: resumed from t = {a0['time']:.5f} s (step {a0['step']}) to {info['simulated_time']:.5f} s")
+
+
+def test_mpi_nan_between_checks(tmp_path):
+    """A NaN planted between two checks (step CE + 3): like the serial monitor, non_finite within CE steps."""
+    scene = write_scene(crossing(end=0.004), tmp_path / "crossing.toml")
+    r = mpirun(2, run_args(scene, tmp_path / "faulty"), {"SCOURHPC_FAULT": f"nan:{CE + 3}:{PID}"})
+    info = run_json(tmp_path / "faulty")
+    d = info.get("diagnostic") or {}
+    print(f"\nMPI NaN at step {CE + 3}: exit {r.returncode}, status {info['status']}, {d.get('check')} at "
+          f"{d.get('step')}: {info.get('error', d.get('message'))}")
+    assert r.returncode == 3 and info["status"] == "unstable", (r.returncode, info.get("error"))
+    assert d["check"] == "non_finite" and CE + 3 <= d["step"] < 2 * CE + 3
+    assert PID in [w["id"] for w in d["worst"]]
+
+
+def test_mpi_raising_rank_then_resume(tmp_path):
+    """Rank 1 raises at step 15 (SCOURHPC_FAULT_RANK, tests/test_parallel.py): the job stops with exit 1 and
+    run.json "failed" naming the rank; `run --resume <run dir>` continues from the newest snapshot (all finite,
+    written before the failure) and completes with all 200 particles."""
+    scene = write_scene(crossing(), tmp_path / "crossing.toml")
+    r = mpirun(2, run_args(scene, tmp_path / "failed"), {"SCOURHPC_FAULT_RANK": "1", "SCOURHPC_FAULT_STEP": "15"},
+               timeout=90)
+    info = run_json(tmp_path / "failed")
+    assert r.returncode == 1, r.stderr[-2000:]
+    assert info["status"] == "failed" and info["failed_rank"] == 1 and "fault injected" in info["error"]
+    snap = latest_snapshot(tmp_path / "failed")
+    f, a = snapshot_by_id(snap)
+    assert_finite(f, "snapshot before the failure")
+    assert a["step"] <= 15
+    r2 = mpirun(2, run_args(scene, tmp_path / "resumed", "--resume", str(tmp_path / "failed")))
+    assert r2.returncode == 0, r2.stderr[-3000:]
+    info2 = json.loads((tmp_path / "resumed" / "run.json").read_text())
+    assert info2["status"] == "completed"
+    fl, _ = snapshot_by_id(snaps(tmp_path / "resumed")[-1])
+    assert_finite(fl, "resumed end")
+    assert np.array_equal(fl["id"], f["id"]) and len(fl["id"]) == 200

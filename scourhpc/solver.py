@@ -196,6 +196,7 @@ class Solver:
         out = s.output
         events = {"gauge": 0.0, "snapshot": 0.0}
         last = {"gauge": -math.inf, "snapshot": -math.inf}
+        shift_log: list[dict] = []
         profile_times = sorted(out.profile_times)
         bar = Progress(end, enabled=progress, log_interval_s=out.log_interval)
         wall0 = time.perf_counter()
@@ -218,8 +219,10 @@ class Solver:
                 last["snapshot"] = t
                 events["snapshot"] = (math.floor(t / out.snapshot_interval + 1e-6) + 1) * out.snapshot_interval
                 rec.flush()
+                if self.shifter is not None:  # issue 4: free-surface fraction and largest shift per output
+                    shift_log.append({"time": t, "step": self.step_count, **self.shifter.pop_stats()})
                 info.update(steps=self.step_count, simulated_time=t, wall_time=time.perf_counter() - wall0,
-                            time_per_pass=dict(self.timer.total))
+                            time_per_pass=dict(self.timer.total), shifting=shift_log or None)
                 info.write()
 
         try:

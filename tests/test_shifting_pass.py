@@ -348,3 +348,19 @@ def test_solver_calls_the_pass_once_per_step(monkeypatch):
     monkeypatch.setattr(s.shifter, "apply", lambda *a: (calls.append(a[2]), orig(*a)))
     dts = [s.step() for _ in range(3)]
     assert calls == dts and s.shifter.applies == 3  # with the step's own dt (D' of eq. 3.19)
+
+
+def test_run_json_reports_shifting_per_output(tmp_path):
+    import json
+
+    from scourhpc.scene import load_scene
+    from scourhpc.solver import Solver
+
+    scene = load_scene("dambreak2d", ["physics.shifting=true", "scene.end_time=0.004", "output.snapshot_interval=0.002"])
+    Solver(scene, "cpu").run(tmp_path / "run", progress=False)
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    log = info["shifting"]
+    assert len(log) >= 2
+    applied = [e for e in log if e["applies"] > 0]
+    assert applied and all(0.0 < e["free_surface_fraction"] < 0.6 for e in applied)
+    assert log[-1]["max_shift"] > 0 and log[-1]["max_shift_dx"] <= 0.2 + 1e-6

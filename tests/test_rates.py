@@ -110,3 +110,25 @@ def test_builtin_cases_build():
         sc = validate(load_scene_dict(name))
         s = Solver(sc, "cpu")
         assert s.state.n == s.particles.n > 0
+
+
+def test_les_viscosity_in_the_stress_pass():
+    """Smagorinsky (eq. 3.14) inside the stress pass: in uniform shear u = (g y, 0) interior particles carry
+    mu + rho (Cs dx)^2 |g|; off, they carry mu."""
+    gamma = 40.0
+    out = {}
+    for les in (False, True):
+        scene = _box_scene(**{"physics.les": str(les).lower(), "scene.gravity": "[0.0, 0.0]"})
+        s0 = Solver(scene, "cpu")
+        p = s0.particles
+        u = np.zeros_like(p.velocity)
+        u[:, 0] = gamma * p.position[:, 1]
+        s = Solver(scene, "cpu", particles=Particles(p.position, u, np.full(p.n, 1000.0), p.phase, p.id, p.mirror))
+        s.neighbours()
+        s.rates()
+        x = s.state.posd.numpy()[: s.state.n, :2]
+        inner = np.all((x > 0.035) & (x < 0.065), axis=1)
+        out[les] = s.state.mu_eff.numpy()[: s.state.n][inner]
+    mu, cs_dx2 = 0.5, (0.12 * 0.01) ** 2
+    assert np.allclose(out[False], mu, rtol=1e-6)
+    assert np.allclose(out[True], mu + 1000.0 * cs_dx2 * gamma, rtol=2e-3)

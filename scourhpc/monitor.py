@@ -96,9 +96,10 @@ class Monitor:
         return d
 
     def check_dt(self, dt: float, limit: str) -> None:
-        if self.dt_floor == 0.0:
+        if self.dt_floor == 0.0 and math.isfinite(dt) and dt > 0:
             self.dt_floor = 1e-3 * dt  # relative to the first step
-        if dt < self.dt_floor and limit != "output time":
+        if not dt >= self.dt_floor and limit != "output time":
+            self.check(final=True)  # a NaN upstream collapses dt: report the non-finite particles, not the symptom
             self._fail("dt_floor", f"time step {dt:.3g} s fell below the floor {self.dt_floor:.3g} s "
                        f"(limited by the {limit} criterion; stability.dt_floor)",
                        lambda h: np.linalg.norm(h["velocity"], axis=1) >= np.linalg.norm(h["velocity"], axis=1).max()

@@ -81,7 +81,7 @@ class Solver:
         self.dt = 0.0
         self.dt_limit = ""
         self.timer = PassTimer(device)
-        self._fmax = wp.zeros(2, dtype=float, device=device)
+        self._fmax = wp.zeros(3, dtype=float, device=device)
         self.monitor = Monitor(self)
         self._fault = _parse_fault(os.environ.get("SCOURHPC_FAULT", ""))
         self.shifter = None
@@ -119,10 +119,12 @@ class Solver:
             self._fmax.zero_()
             nt = min(st.n, REDUCE_THREADS)
             n_nu = st.n if m.passes.stress is not None else 0
-            wp.launch(max_force, nt, inputs=[st.acc, st.phase, m.rows, st.nu_dt, st.n, n_nu, nt],
+            wp.launch(max_force, nt, inputs=[st.acc, st.phase, m.rows, st.nu_dt, st.pos, st.vel, st.n, n_nu, nt],
                       outputs=[self._fmax], device=self.device)
             fm = self._fmax.numpy()
             f_max = math.sqrt(float(fm[0]))
+        if fm[2] > 0:
+            self.monitor.check(final=True)  # raises non_finite naming the particles where the NaN appeared
         self.timer.resolve()
         lim = m.dt_limits(f_max, float(fm[1]) if n_nu else None)
         self.dt_limit = min(lim, key=lim.get)

@@ -14,20 +14,29 @@ REDUCE_THREADS = 65536
 
 @wp.kernel
 def max_force(acc: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow),
-              nu_dt: wp.array(dtype=float), n: int, n_nu: int, nthreads: int, out: wp.array(dtype=float)):
-    """out[0] = max |du/dt|^2 over mobile particles, out[1] = max kinematic viscosity of moving particles."""
+              nu_dt: wp.array(dtype=float), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), n: int,
+              n_nu: int, nthreads: int, out: wp.array(dtype=float)):
+    """out[0] = max |du/dt|^2 over mobile particles, out[1] = max kinematic viscosity of moving particles,
+    out[2] = number of particles whose state (position, density, velocity, pressure) is not finite: checked with
+    the time step, every step, so a NaN is caught in the particle where it appeared, before it spreads."""
     t = wp.tid()
     m = float(0.0)
     nu = float(0.0)
+    bad = float(0.0)
     i = t
     while i < n:
         a = acc[i] * rows[phase[i]].mobile
         m = wp.max(m, wp.dot(a, a))
         if i < n_nu:
             nu = wp.max(nu, nu_dt[i])
+        p = pos[i]
+        v = vel[i]
+        if not wp.isfinite(p[0] + p[1] + p[2] + p[3] + v[0] + v[1] + v[2] + v[3]):
+            bad += 1.0
         i += nthreads
     wp.atomic_max(out, 0, m)
     wp.atomic_max(out, 1, nu)
+    wp.atomic_add(out, 2, bad)
 
 
 @wp.kernel

@@ -155,13 +155,16 @@ class Monitor:
         s.neighbours()
 
     # ------------------------------------------------------------------------------------------ last good
+    def _fields(self) -> tuple[str, ...]:
+        return GOOD_FIELDS + (("ghost",) if hasattr(self.solver.state, "ghost") else ())
+
     def save_good(self) -> None:
         s = self.solver
         st = s.state
         if self.good is None or self.good["capacity"] != st.capacity:
             self.good = {"capacity": st.capacity,
-                         "arrays": {f: wp.empty_like(getattr(st, f)) for f in GOOD_FIELDS}}
-        for f in GOOD_FIELDS:
+                         "arrays": {f: wp.empty_like(getattr(st, f)) for f in self._fields()}}
+        for f in self._fields():
             wp.copy(self.good["arrays"][f], getattr(st, f))
         self.good.update(n=st.n, step=s.step_count, time=s.time)
 
@@ -171,14 +174,14 @@ class Monitor:
             return None
         s = self.solver
         st = s.state
-        cur = {f: getattr(st, f) for f in GOOD_FIELDS}
+        cur = {f: getattr(st, f) for f in self._fields()}
         n, step, t = st.n, s.step_count, s.time
-        for f in GOOD_FIELDS:
+        for f in self._fields():
             setattr(st, f, self.good["arrays"][f])
         st.n, s.step_count, s.time = self.good["n"], self.good["step"], self.good["time"]
         try:
             return s.write_snapshot(run_dir)
         finally:
-            for f in GOOD_FIELDS:
+            for f in self._fields():
                 setattr(st, f, cur[f])
             st.n, s.step_count, s.time = n, step, t

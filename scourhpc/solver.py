@@ -83,6 +83,8 @@ class Solver:
         self.timer = PassTimer(device)
         self._fmax = wp.zeros(3, dtype=float, device=device)
         self.monitor = Monitor(self)
+        self.bad_state = False
+        self.collective_checks = False  # the MPI solver runs the per-step checks after its reductions
         self._fault = _parse_fault(os.environ.get("SCOURHPC_FAULT", ""))
         self.shifter = None
         if self.model.plan.shifting:
@@ -123,13 +125,15 @@ class Solver:
                       outputs=[self._fmax], device=self.device)
             fm = self._fmax.numpy()
             f_max = math.sqrt(float(fm[0]))
-        if fm[2] > 0:
+        self.bad_state = bool(fm[2] > 0)
+        if self.bad_state and not self.collective_checks:
             self.monitor.check(final=True)  # raises non_finite naming the particles where the NaN appeared
         self.timer.resolve()
         lim = m.dt_limits(f_max, float(fm[1]) if n_nu else None)
         self.dt_limit = min(lim, key=lim.get)
         dt = lim[self.dt_limit]
-        self.monitor.check_dt(dt, self.dt_limit)
+        if not self.collective_checks:
+            self.monitor.check_dt(dt, self.dt_limit)
         if t_cap < dt:
             dt, self.dt_limit = t_cap, "output time"
         return dt
@@ -231,6 +235,7 @@ class Solver:
             # sample the initial state on sorted arrays
             self.neighbours()
             record()
+            self.monitor.save_good()  # the initial state is the first good one
             while self.time < end * (1 - 1e-12):
                 nxt = min([events["gauge"], events["snapshot"], end] + profile_times[:1])
                 self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)

@@ -383,14 +383,24 @@ class ParallelSolver(Solver):
             nu = getattr(st, "nu_dt", None)
             if isinstance(nu, wp.array) and nu.shape[0] == st.capacity:
                 wp.launch(zero_ghost_float, st.n, inputs=[st.ghost], outputs=[nu], device=self.device)
+        self.collective_checks = True
         dt = super().compute_dt(t_cap)
         code = DT_LIMITS.index(self.dt_limit) if self.dt_limit in DT_LIMITS else len(DT_LIMITS)
         with self._wall("allreduce"):
-            both = self.comm.allgather([dt, code])  # (dt, limit) of every rank: one collective for both
+            # (dt, limit, non-finite flag) of every rank: one collective for all three
+            both = self.comm.allgather([dt, code, float(self.bad_state)])
+        if np.any(both[:, 2] > 0):
+            self.check_stable()  # collective: every rank gets here at the same step and raises the same Unstable
         k = int(np.argmin(both[:, 0]))
         c = int(both[k, 1])
         self.dt_limit = DT_LIMITS[c] if c < len(DT_LIMITS) else "other"
-        return float(both[k, 0])
+        dt = float(both[k, 0])
+        try:
+            self.monitor.check_dt(dt, self.dt_limit)  # the same global dt on every rank
+        except Unstable as e:
+            e.collective = True
+            raise
+        return dt
 
     def step(self, t_cap: float = math.inf) -> float:
         """The serial step on owned + halo particles, then migration and, every N steps, a rebalance."""
@@ -569,6 +579,7 @@ class ParallelSolver(Solver):
                           "step": self.step_count, "time": self.time, "worst": worst})
             e.collective = True  # every rank raises it at the same point, so the run can end in order
             raise e
+        self.monitor.save_good()  # compact state (owned particles): the last good state for --resume
         return d
 
     def particle_counts(self) -> dict[str, int]:
@@ -658,10 +669,11 @@ class ParallelSolver(Solver):
         try:
             self.neighbours()
             record()
+            self.monitor.save_good()  # the initial state is the first good one
             while self.time < end * (1 - 1e-12):
                 nxt = min([events["gauge"], events["snapshot"], end] + profile_times[:1])
                 self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
-                if self.step_count % monitor_every == 0:
+                if self.step_count % s.stability.check_every == 0:
                     self.check_stable()
                 if self.time + 1e-9 * max(1.0, end) >= nxt:
                     self.neighbours()
@@ -679,6 +691,11 @@ class ParallelSolver(Solver):
                     info.write()
                 raise RuntimeError(f"unstable on rank {self.comm.rank}: {e}") from e
             status, diag = "unstable", e.diagnostic
+            if self._expanded:
+                self.migrate()  # drop halos before any collective gather
+            snap = self.monitor.write_last_good(run_dir)  # collective: every rank swaps in its saved arrays
+            if self.root:
+                diag["last_good_snapshot"] = snap
         except BaseException as e:
             if self.root:
                 rank, msg = (e.rank, e.message) if isinstance(e, RemoteFailure) else (0, f"{type(e).__name__}: {e}")

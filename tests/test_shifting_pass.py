@@ -356,7 +356,8 @@ def test_run_json_reports_shifting_per_output(tmp_path):
     from scourhpc.scene import load_scene
     from scourhpc.solver import Solver
 
-    scene = load_scene("dambreak2d", ["physics.shifting=true", "scene.end_time=0.004", "output.snapshot_interval=0.002"])
+    scene = load_scene("dambreak2d", ["physics.shifting=true", "scene.end_time=0.004",
+                                      "output.snapshot_interval=0.002"])
     Solver(scene, "cpu").run(tmp_path / "run", progress=False)
     info = json.loads((tmp_path / "run" / "run.json").read_text())
     log = info["shifting"]

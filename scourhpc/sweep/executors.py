@@ -154,10 +154,11 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
                 with open(p.dir / "stdout.log", "wb") as out, open(p.dir / "stderr.log", "wb") as err:
                     proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env,
                                             start_new_session=True)
+                    # registered at once: a Ctrl-C from here on stops this member too
+                    running[p.member.name] = (p, proc, time.monotonic(), attempt, cmd)
                 attempt["pid"] = proc.pid
                 atomic_write(p.dir / "attempt.json", json.dumps(attempt, indent=1) + "\n")
                 log(f"start {p.member.name}: {shlex.join(cmd)}")
-                running[p.member.name] = (p, proc, time.monotonic(), attempt, cmd)
             time.sleep(poll_s)
             for name in list(running):
                 p, proc, t0, attempt, _ = running[name]

@@ -178,6 +178,7 @@ def cmd_run(args) -> int:
     import warp as wp
 
     wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # no per-module load lines in users' logs
     scene = load_scene(args.scene, args.set)
     if args.end_time is not None:
         if not args.end_time > 0:

@@ -15,6 +15,7 @@ def _warp_quiet():
     import warp as wp
 
     wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
     wp.init()
 
 

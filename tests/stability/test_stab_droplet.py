@@ -64,13 +64,13 @@ def impact(request, tmp_path_factory):
 
 def test_violent_impact(impact):
     """Measured on the dev VM (420 steps; with shifting / without): the lamella reaches 14.5 / 12.4 m/s (4.8 /
-    4.1 V); the densities stay within 4.0 / 2.9 % of rho0 (water hammer V / c0 = 5 %); the kinetic energy only
-    falls (0.0170 J at the start, at most 0.963 of it at the checks, 0.0139 / 0.0125 J at the end); the drop
-    spreads to 2.05 / 1.83 times its width, symmetric to 3e-6 / 4e-8 dx; no liquid particle comes closer to the
-    plate than 0.36 dx; the closest pair of liquid particles after the contact is 0.18 dx apart with shifting,
-    0.013 dx without (the clumping of the paper's Fig. 5.1, which shifting is there to remove). Bounds: speed
-    <= 8 V; density within 6 %; KE <= its initial value; spread >= 1.5 x; |mean x| <= 1e-3 dx; nothing below the
-    plate surface; with shifting, the closest pair >= 0.1 dx."""
+    4.1 V); the densities stay within 4.0 / 2.9 % of rho0 (water hammer V / c0 = 3 % at the scene's c0 = 100
+    m/s); the kinetic energy only falls (0.0170 J at the start, at most 0.963 of it at the checks, 0.0139 /
+    0.0125 J at the end); the drop spreads to 2.05 / 1.83 times its width, symmetric to 3e-6 / 4e-8 dx; no
+    liquid particle comes closer to the plate than 0.36 dx; the closest pair of liquid particles after the
+    contact is 0.18 dx apart with shifting, 0.013 dx without (the clumping of the paper's Fig. 5.1, which
+    shifting is there to remove). Bounds: speed <= 8 V; density within 6 %; KE <= its initial value; spread >=
+    1.5 x; |mean x| <= 1e-3 dx; nothing below the plate surface; with shifting, the closest pair >= 0.1 dx."""
     shifting, d, s, ini, w0, rec, info = impact
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()
@@ -86,7 +86,7 @@ def test_violent_impact(impact):
           f"lowest liquid {ymin.min() / dx:.3f} dx; closest pair after contact {nn[after].min():.3f} dx; final "
           f"density dev {num['density_deviation']:.4f}")
     assert umax.max() <= 8 * V
-    assert dev.max() <= 0.06
+    assert dev.max() <= 0.06  # 2 x the water hammer
     assert ke.max() <= ke0
     assert width[-1] >= 1.5 * w0
     assert np.abs(xmean).max() <= 1e-3 * dx

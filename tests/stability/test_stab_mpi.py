@@ -88,7 +88,7 @@ def test_fast_slab_crossing(runs, n):
         fb, ab = snapshot_by_id(sb)
         assert aa["time"] == ab["time"] and np.array_equal(fa["id"], fb["id"])
         for k in ("position", "velocity", "density", "pressure"):
-            dev[k] = max(dev.get(k, 0.0), float(np.max(np.abs(fb[k] - fa[k])) / np.max(np.abs(fa[k]))))
+            dev[k] = max(dev.get(k, 0.0), float(np.max(np.abs(fb[k] - fa[k])) / max(np.max(np.abs(fa[k])), 1e-30)))
     step = U * info["simulated_time"] / info["steps"]
     print(f"\ncrossing, {n} ranks: {info['steps']} steps, u dt = {step / s.scene.h:.3f} h per step, skin warnings "
           f"{info['decomposition']['skin_warnings']}, cuts {cuts.round(3).tolist()}; max relative deviation from "

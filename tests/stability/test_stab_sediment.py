@@ -234,8 +234,10 @@ def cloud(request, tmp_path_factory):
         v = sd & e["yielded"] & (e["conc"] < VAND_MAX)  # Vand's particles (eq. 3.42)
         hb = sd & e["yielded"] & (e["conc"] >= VAND_MAX)
         err = float(np.max(np.abs(e["mu_eff"][v] / vand(mu_l, e["conc"][v]) - 1))) if v.any() else 0.0
+        mu_hbp_min = float(e["mu_eff"][hb].min()) if hb.any() else np.inf
         return {"t": s.time, "dt": s.dt, "lim": s.dt_limit, "n_vand": int(v.sum()), "n_hbp": int(hb.sum()),
-                "n_sed": int(sd.sum()), "vand_err": err, "mu_vand_max": float(e["mu_eff"][v].max()) if v.any() else 0,
+                "n_sed": int(sd.sum()), "vand_err": err, "mu_hbp_min": mu_hbp_min,
+                "mu_vand_max": float(e["mu_eff"][v].max()) if v.any() else 0,
                 "c": e["conc"][sd & e["yielded"]], "umax": r["max_speed"],
                 "us": float(np.max(np.linalg.norm(e["velocity"][sd], axis=1)))}
 
@@ -246,7 +248,13 @@ def cloud(request, tmp_path_factory):
 
 def test_vand_near_threshold(cloud):
     """Yielded sediment below c_v = 0.3 takes Vand's viscosity mu_l exp(2.5 c / (1 - 39/64 c)) (<= 2.72 mu_l at
-    the threshold), at and above it the HBP law; the cloud stays finite and slow."""
+    the threshold), at and above it the HBP law; the cloud stays finite and slow. The cloud falls in at 0.2 m/s
+    (sediment only) so that it yields. Measured on the dev VM, fraction 0.27 / 0.33: 209 / 624 steps (the
+    latter viscous-limited down to 9.6e-6 s by the HBP particles); c_v of the yielded sediment 0.11-0.33 (mean
+    0.21) / 0.11-0.54 (mean 0.27), 38 / 37 % of it within 0.05 of 0.3; per sample 22-26 / 14-26 Vand particles
+    and 0-5 / 0-19 HBP ones; mu_eff = Vand's to 1.7e-7, at most 2.47 mu_l; speeds <= 0.199 / 0.217 m/s.
+    Bounds: both laws in use; >= 20 % of the c_v samples within 0.05 of 0.3; Vand's value to 1e-5 and <= its
+    threshold value; >= 1 Pa s at and above the threshold; speed <= 0.2 m/s + g t."""
     f, d, s, ini, rec, info = cloud
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()
@@ -260,12 +268,14 @@ def test_vand_near_threshold(cloud):
           f"{min(r['n_vand'] for r in rec)}-{max(r['n_vand'] for r in rec)}, HBP "
           f"{min(r['n_hbp'] for r in rec)}-{max(r['n_hbp'] for r in rec)} of {rec[0]['n_sed']}; max |mu / Vand - 1| "
           f"{max(r['vand_err'] for r in rec):.2e}; Vand mu max {max(r['mu_vand_max'] for r in rec) / mu_l:.3f} mu_l; "
+          f"HBP mu at c_v >= 0.3 min {min(r['mu_hbp_min'] for r in rec):.1f} Pa s; "
           f"max speed {max(r['umax'] for r in rec):.4f} m/s (sediment {max(r['us'] for r in rec):.4f}); "
           f"density dev {num['density_deviation']:.4f}")
     assert sum(r["n_vand"] for r in rec) > 0 and sum(r["n_hbp"] for r in rec) > 0  # both sides of the threshold
     assert near > 0.2
     assert max(r["vand_err"] for r in rec) <= 1e-5
     assert max(r["mu_vand_max"] for r in rec) <= vand(mu_l, VAND_MAX) * (1 + 1e-6)
+    assert min(r["mu_hbp_min"] for r in rec) >= 1.0  # at and above the threshold: HBP (Pa s), not Vand (~1e-6)
     assert max(r["umax"] for r in rec) <= 0.2 + G * s.time  # the initial speed plus free fall, at most
 
 
@@ -324,8 +334,15 @@ def tension(request, tmp_path_factory):
 
 def test_drucker_prager_tension(tension):
     """Blocks pulled apart at 2 x 1 m/s: the skeleton pressure goes negative; the yield strength that the run
-    uses (read back from the HBP viscosity) is the clamped tau_y = max(0, -alpha max(p_eff, 0) + kappa) >= kappa,
-    never the negative strength that the unclamped DP line would give there."""
+    uses (read back from the HBP viscosity, f1 = 2 mu_eff = |tau_y| m (1 - e^-ms) / (ms) + 2 mu) is the clamped
+    tau_y = max(0, -alpha max(p_eff, 0) + kappa) >= kappa, never the negative strength that the DP line would
+    give there. Measured on the dev VM (c = 100 Pa, 176 steps): p_eff down to -12.6 kPa, 48-118 of the 120
+    particles in tension per sample, the unclamped strength would be negative on 118 of them (down to -8.9 kPa);
+    the strength read back on every particle matches the clamped one (within 1 % - 1.19 Pa), its minimum is
+    kappa = 119.49 Pa; nothing yields, the blocks keep 1.000 m/s; density within 5.1 %. Bounds: the case reaches
+    tension below -kappa / |alpha|; read-back within 1 % + 0.5 Pa; >= kappa; no speed above the initial one; no
+    sediment below the bed surface. c = 0 fails for real (see the report: unyielded particles keep their velocity
+    and plough through the block and into the bed)."""
     d, s, ini, rec, info, kappa = tension
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()
@@ -392,7 +409,11 @@ def ratio(request, tmp_path_factory):
 
 def test_density_ratio_at_rest(ratio):
     """The interface (midway between the top sediment and the bottom water layer) does not drift, the two layers
-    do not open a gap, nothing moves."""
+    do not open a gap, nothing moves. Measured on the dev VM over 0.3 s (936 steps, ~45 sound crossings):
+    "bed": interface drift +0.0006 dx (the bed stays unyielded; the water's bottom layer rises 0.0011 dx), max
+    speed 5.7e-3 m/s; "fluid": interface drift at most 0.0049 dx, the sediment's top layer settles 0.036 dx and
+    the water's bottom layer rises 0.033 dx (gap +0.069 dx), max speed 0.033 m/s in the start-up, below 0.02
+    m/s after 0.1 s. Bounds: drift <= 0.01 dx; gap growth <= 0.15 dx; speed <= 0.02 m/s after 0.1 s."""
     variant, d, s, ini, y0, rec, info = ratio
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()

@@ -184,11 +184,11 @@ def test_outflow_through_open_side(outflow):
     num = assert_healthy(h, s.model.table, s.scene.stability.density_band, ini, info["outflow"], info, "outflow")
     gone = info["outflow"].get("water", 0)
     print(f"\noutflow: {gone} of {ini['counts']['water']} water particles left through x+ "
-          f"({info['outflow_mass']['water']:.4f} kg of {info['mass_initial']['water']:.4f}); walls "
+          f"({info['outflow_mass'].get('water', 0.0):.4f} kg of {info['mass_initial']['water']:.4f}); walls "
           f"{info['outflow'].get('wall', 0)}; density dev {num['density_deviation']:.4f}")
     assert 0.2 * ini["counts"]["water"] <= gone < ini["counts"]["water"]
     assert info["outflow"].get("wall", 0) == 0
-    assert info["outflow_mass"]["water"] == pytest.approx(gone * s.model.table.mass[0], rel=1e-12)
+    assert info["outflow_mass"].get("water", 0.0) == pytest.approx(gone * s.model.table.mass[0], rel=1e-12)
     assert np.all(h["position"][:, 0] <= d["domain"]["max"][0])
     removed = np.setdiff1d(ini["ids"], h["id"])
     assert len(removed) == gone

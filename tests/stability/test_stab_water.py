@@ -247,9 +247,9 @@ def test_float32_far_from_origin(far):
           f"max |dp| / p_max = {dp:.3e}; particles moved up to {moved:.3f} m")
     assert a["steps"] == b["steps"] and a["time"] == pytest.approx(b["time"], rel=1e-12)
     assert moved > 0.01  # the flow did move
-    assert dpos <= 1e-6
-    assert dvel <= 1e-3
-    assert dp <= 1e-3
+    assert dpos <= 3e-8  # half a float32 ulp at 0.5 m
+    assert dvel <= 1e-5
+    assert dp <= 1e-5
 
 
 # -------------------------------------------------------------------------------------- injected faults

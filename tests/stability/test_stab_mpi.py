@@ -25,19 +25,22 @@ from scourhpc.io import latest_snapshot
 
 pytestmark = [pytest.mark.mpi, pytest.mark.skipif(not mpi_ready(), reason="needs mpi4py and an mpiexec (mpich)")]
 CE = 10
-U, C0 = 40.0, 60.0
+U, DU, C0 = 40.0, 2.0, 60.0
 TOL = 1e-5  # relative to the field's largest magnitude in the 1-rank run (tests/test_parallel.py)
 UNIFORM = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
 
 
 def crossing(end: float = 0.01625) -> dict:
-    """A 0.2 x 0.1 m block (200 particles, dx = 0.01 m) at 40 m/s with c0 = 60 m/s, no gravity, no walls, in a
-    1 m domain: it travels 0.65 m (217 steps), from x in [0.04, 0.24] to [0.69, 0.89]."""
+    """A 0.2 x 0.1 m block (200 particles, dx = 0.01 m), c0 = 60 m/s, no gravity, no walls, in a 1 m domain: its
+    rear half at 42 m/s runs into its front half at 38 m/s (a compression wave, so that the halos carry real
+    gradients across the slab faces); at the mean 40 m/s it travels 0.65 m (217 steps), from x in [0.04, 0.24]
+    to about [0.69, 0.89]."""
     return {"scene": {"name": "crossing", "description": "a free block through every slab face", "dim": 2,
                       "dx": 0.01, "end_time": end, "gravity": [0.0, 0.0]},
-            "domain": {"min": [0.0, -0.05], "max": [1.0, 0.15]},
+            "domain": {"min": [0.0, -0.2], "max": [1.0, 0.3]},  # the collision spreads the block by ~7 cm in y
             "phases": {"water": {"kind": "liquid", "rho0": 1000.0, "viscosity": 1.0e-3, "c0": C0}},
-            "fluid": [{"phase": "water", "min": [0.04, 0.0], "max": [0.24, 0.1], "velocity": [U, 0.0]}],
+            "fluid": [{"phase": "water", "min": [0.04, 0.0], "max": [0.14, 0.1], "velocity": [U + DU, 0.0]},
+                      {"phase": "water", "min": [0.14, 0.0], "max": [0.24, 0.1], "velocity": [U - DU, 0.0]}],
             "output": {"gauge_interval": end / 5, "snapshot_interval": end / 5},
             "stability": {"check_every": CE}}
 
@@ -50,6 +53,18 @@ def snaps(run) -> list:
     return sorted((run / "particles").glob("snap_*.h5"))
 
 
+def deviation(ref_dir, run) -> dict:
+    """Largest deviation of `run` from `ref_dir` over every snapshot, relative to the field's largest magnitude."""
+    dev: dict = {}
+    for sa, sb in zip(snaps(ref_dir), snaps(run), strict=True):
+        fa, aa = snapshot_by_id(sa)
+        fb, ab = snapshot_by_id(sb)
+        assert aa["time"] == ab["time"] and np.array_equal(fa["id"], fb["id"])
+        for k in ("position", "velocity", "density", "pressure"):
+            dev[k] = max(dev.get(k, 0.0), float(np.max(np.abs(fb[k] - fa[k])) / max(np.max(np.abs(fa[k])), 1e-30)))
+    return dev
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("crossing")
@@ -57,9 +72,9 @@ def runs(tmp_path_factory):
     scene = write_scene(d, base / "crossing.toml")
     s = solver_for(d)
     ini = initial_of(s)
-    ref = s.run(base / "n1", progress=False)  # the 1-rank (serial) reference
-    out = {1: (base / "n1", ref)}
-    for n in (2, 3):
+    ref = s.run(base / "serial", progress=False)  # the serial solver
+    out = {0: (base / "serial", ref)}
+    for n in (1, 2, 3):  # 1 rank: the decomposition's own reference (same (cell, id) order, bit for bit)
         r = mpirun(n, run_args(scene, base / f"n{n}"), UNIFORM)
         assert r.returncode == 0, r.stdout + r.stderr
         out[n] = (base / f"n{n}", run_json(base / f"n{n}"))
@@ -71,6 +86,7 @@ def test_fast_slab_crossing(runs, n):
     d, s, ini, out = runs
     ref_dir, ref = out[1]
     run, info = out[n]
+    assert out[0][1]["status"] == "completed" and out[0][1]["steps"] == ref["steps"]
     assert info["status"] == "completed" and info["ranks"] == n
     assert info["particles"] == ref["particles"]
     assert info["mass_final"] == info["mass_initial"] == ref["mass_initial"]
@@ -82,21 +98,18 @@ def test_fast_slab_crossing(runs, n):
     assert np.array_equal(first["id"], last["id"]) and len(last["id"]) == 200  # all arrive, none twice
     assert np.all(np.searchsorted(cuts, first["position"][:, 0], side="right") == 0)
     assert np.all(np.searchsorted(cuts, last["position"][:, 0], side="right") == n - 1)  # every face crossed
-    dev = {}
-    for sa, sb in zip(snaps(ref_dir), snaps(run), strict=True):
-        fa, aa = snapshot_by_id(sa)
-        fb, ab = snapshot_by_id(sb)
-        assert aa["time"] == ab["time"] and np.array_equal(fa["id"], fb["id"])
-        for k in ("position", "velocity", "density", "pressure"):
-            dev[k] = max(dev.get(k, 0.0), float(np.max(np.abs(fb[k] - fa[k])) / max(np.max(np.abs(fa[k])), 1e-30)))
-    step = U * info["simulated_time"] / info["steps"]
+    dev, dev_serial = deviation(ref_dir, run), deviation(out[0][0], run)
+    step = (U + DU) * info["simulated_time"] / info["steps"]
     print(f"\ncrossing, {n} ranks: {info['steps']} steps, u dt = {step / s.scene.h:.3f} h per step, skin warnings "
           f"{info['decomposition']['skin_warnings']}, cuts {cuts.round(3).tolist()}; max relative deviation from "
-          f"1 rank {dev}")
+          f"1 rank {dev}; from the serial solver {dev_serial}")
     assert step <= 0.25 * s.scene.h  # within the halo skin
     for k, v in dev.items():
         assert v <= TOL, (k, v)
-    assert np.allclose(last["velocity"][:, 0], U, rtol=1e-3)
+    for k in ("position", "velocity", "density"):  # another summation order: float32 rounding only
+        assert dev_serial[k] <= TOL, (k, dev_serial[k])
+    assert abs(last["velocity"][:, 0].mean() - U) <= 1e-4 * U  # momentum: the mean speed stays U
+    assert np.ptp(last["density"]) > 1.0  # the collision did compress the block (kg/m^3)
 
 
 # --------------------------------------------------------------------------------------------- MPI faults
@@ -186,3 +199,45 @@ def test_mpi_raising_rank_then_resume(tmp_path):
     fl, _ = snapshot_by_id(snaps(tmp_path / "resumed")[-1])
     assert_finite(fl, "resumed end")
     assert np.array_equal(fl["id"], f["id"]) and len(fl["id"]) == 200
+
+
+# ------------------------------------------------------------------------------ domain guards under MPI
+def test_mpi_closed_side_is_a_failure(tmp_path):
+    """In a domain only 0.2 m tall the collision's spray leaves through the closed y sides: the serial monitor
+    stops the run (left_domain, exit 3); the same run on 2 ranks must too."""
+    d = crossing()
+    d["domain"] = {"min": [0.0, -0.05], "max": [1.0, 0.15]}
+    serial = solver_for(d).run(tmp_path / "serial", progress=False)
+    assert serial["status"] == "unstable" and serial["diagnostic"]["check"] == "left_domain"
+    scene = write_scene(d, tmp_path / "closed.toml")
+    r = mpirun(2, run_args(scene, tmp_path / "n2"), UNIFORM)
+    info = run_json(tmp_path / "n2")
+    fl, _ = snapshot_by_id(latest_snapshot(tmp_path / "n2"))
+    y = fl["position"][:, 1]
+    print(f"\nclosed side: serial left_domain at step {serial['diagnostic']['step']}; 2 ranks: exit {r.returncode}, "
+          f"status {info['status']}, {(info.get('diagnostic') or {}).get('check')}; particles outside at the end "
+          f"{int(np.sum((y < -0.05) | (y > 0.15)))}")
+    assert r.returncode == 3 and info["status"] == "unstable", (r.returncode, info["status"])
+    assert info["diagnostic"]["check"] == "left_domain"
+
+
+def test_mpi_open_side_outflow(tmp_path):
+    """The block runs out through an open x+ side at x = 0.8 m: removed and counted on 2 ranks as in serial,
+    the rest conserved exactly."""
+    d = crossing()
+    d["domain"]["max"][0] = 0.8
+    d["domain"]["open"] = ["x+"]
+    s = solver_for(d)
+    ini = initial_of(s)
+    serial = s.run(tmp_path / "serial", progress=False)
+    assert serial["status"] == "completed" and serial["outflow"].get("water", 0) > 0
+    scene = write_scene(d, tmp_path / "open.toml")
+    r = mpirun(2, run_args(scene, tmp_path / "n2"), UNIFORM)
+    info = run_json(tmp_path / "n2")
+    assert r.returncode == 0, r.stderr[-3000:]
+    fl, _ = snapshot_by_id(latest_snapshot(tmp_path / "n2"))
+    print(f"\nopen side: serial outflow {serial['outflow']}; 2 ranks {info.get('outflow')}, {len(fl['id'])} particles "
+          f"left in the domain, largest x {fl['position'][:, 0].max():.3f} m")
+    assert info.get("outflow") == serial["outflow"]
+    assert np.all(fl["position"][:, 0] <= 0.8)
+    assert_healthy(fl, s.model.table, s.scene.stability.density_band, ini, info.get("outflow"), info, "MPI outflow")

@@ -176,8 +176,11 @@ def outflow(tmp_path_factory):
 
 
 def test_outflow_through_open_side(outflow):
-    """The dam break runs off the end of a 0.25 m floor through the open x+ side: the particles beyond it are
-    removed and counted, the rest is conserved exactly, nothing remains outside the domain."""
+    """The dam break (dx = a / 8) runs off the end of a 0.15 m floor through the open x+ side for 0.25 s (1320
+    steps): the particles beyond it are removed and counted, the rest is conserved exactly, nothing remains
+    outside the domain. Measured on the dev VM: 51 of the 128 water particles (2.60 of 6.53 kg) leave, no wall
+    particle; densities within 0.42 %. Bounds: at least 20 % and not all of the water leaves; exactly the
+    counted particles (ids) are gone; the counted mass is their count times the particle mass."""
     d, s, ini, info = outflow
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()
@@ -195,7 +198,8 @@ def test_outflow_through_open_side(outflow):
 
 
 def test_closed_side_is_a_failure(tmp_path):
-    """The same flow without the open side: leaving through a closed side stops the run (left_domain)."""
+    """The same flow without the open side: leaving through a closed side stops the run (left_domain; measured:
+    at step 800, t = 0.12 s), naming particles beyond the side."""
     d = dam(length=0.15, end=0.25, open_x=True)
     del d["domain"]["open"]
     s = solver_for(d)
@@ -224,9 +228,11 @@ def far(tmp_path_factory):
 
 
 def test_float32_far_from_origin(far):
-    """dambreak2d at dx = 7.5 mm for 0.05 s (330 steps), and the same scene 30 m along x. Positions relative to
-    the domain origin agree within 1e-6 m (float32 resolution at 0.5 m is 6e-8 m; at 30 m it is 4e-6 m, so a
-    solver that held absolute float32 positions would differ by ~1e-5 m and more)."""
+    """dambreak2d at dx = 7.5 mm for 0.05 s (320 steps), and the same scene 30 m (4000 dx) along x. Measured on
+    the dev VM: positions relative to the domain origin agree to 2e-14 m, velocities and pressures bit for bit.
+    Bounds: positions within 3e-8 m (half a float32 ulp at 0.5 m), velocities within 1e-5 m/s, pressures within
+    1e-5 of the largest. Rounding the working positions to float32 at 30 m (ulp 1.9e-6 m) instead moves them by
+    3.2e-7 m, the velocities by 4.5e-5 m/s and the pressures by 1.2e-4 in the same 320 steps."""
     res = []
     for d, s, ini, info in far:
         assert info["status"] == "completed", info.get("diagnostic")

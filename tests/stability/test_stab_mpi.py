@@ -159,6 +159,10 @@ def test_mpi_nan_resume_completes(nan_run):
     assert info["status"] == "completed"
     f0, a0 = snapshot_by_id(snaps(base / "resumed")[0])
     fl, _ = snapshot_by_id(snaps(base / "resumed")[-1])
+    good = run_json(base / "faulty")["diagnostic"].get("last_good_snapshot")
+    if good:  # the resumed run starts from the last good state (its absence is test_mpi_nan_leaves_last_good_snapshot)
+        fg, ag = snapshot_by_id(good)
+        assert a0["time"] == ag["time"] and np.array_equal(f0["position"], fg["position"])
     assert_finite(f0, "resumed start")
     assert_finite(fl, "resumed end")
     assert np.array_equal(f0["id"], fl["id"]) and len(fl["id"]) == 200

@@ -300,3 +300,16 @@ def test_cli_process_exits_3(tmp_path):
     assert r.returncode == 3, r.stderr
     assert "unstable at step 20" in r.stderr and "non-finite" in r.stderr
     assert run_json(tmp_path / "run")["status"] == "unstable"
+
+
+@pytest.mark.parametrize("dx", [0.0028575, A / 8, 0.0075])
+def test_validated_scene_starts_inside_its_domain(dx):
+    """Whatever scene.validate accepts must not trip the closed-side guard at the first check: at t = 0 no
+    particle lies outside the domain (walls included: the monitor counts them)."""
+    d = scene_dict("dambreak2d", [f"scene.dx={dx}"])
+    s = solver_for(d)
+    out = s.monitor.reduce()["outside"]
+    x = s.particles.position
+    print(f"\ndambreak2d dx = {dx}: {out} particle(s) outside the domain at t = 0 (largest x {x[:, 0].max():.5f}, "
+          f"domain max {d['domain']['max'][0]})")
+    assert out == 0

@@ -125,6 +125,7 @@ class Monitor:
         sc = s.scene
         h = s.state.host()
         x = h["position"]
+        mobile = s.model.table.mobile[h["phase"]] > 0.5
         out_any = np.zeros(len(x), bool)
         through_open = np.zeros(len(x), bool)
         for a in range(sc.dim):
@@ -134,6 +135,8 @@ class Monitor:
                 through_open |= below
             if f"{AXES[a]}+" in sc.open_sides:
                 through_open |= above
+        out_any &= mobile
+        through_open &= mobile
         closed = out_any & ~through_open
         if closed.any():
             self._fail("left_domain", f"{int(closed.sum())} particle(s) left the domain through a closed side "

@@ -37,6 +37,13 @@ def mobility(row: PhaseRow, yielded: float) -> float:
     return row.mobile * (1.0 - row.sed * (1.0 - yielded))
 
 
+@wp.func
+def velocity(u0: wp.vec3, du: wp.vec3, row: PhaseRow, mob: float) -> wp.vec3:
+    """Walls keep their prescribed velocity; unyielded sediment is at rest (section 3.4.3: du/dt = 0 from rest,
+    and a particle that un-yields stops instead of coasting through the bed); everything else integrates."""
+    return mob * (u0 + du) + (1.0 - row.mobile) * u0
+
+
 @wp.kernel
 def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
@@ -52,9 +59,9 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     posd0[i] = x0
     velrho0[i] = wp.vec4(u0[0], u0[1], u0[2], r0)
     half = 0.5 * dt
-    u = u0 + (half * mob) * acc[i]
+    u = velocity(u0, half * acc[i], row, mob)
     rho = dbc_density(r0 + half * drho[i], row.rho_min)
-    x = x0 + wp.vec3d((half * row.mobile) * u0)
+    x = x0 + wp.vec3d((half * mob) * u0)
     store(i, x, u, rho, row, origin, period_x, posd, pos, vel)
 
 
@@ -67,9 +74,10 @@ def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     row = rows[phase[i]]
     s = velrho0[i]
     u0 = wp.vec3(s[0], s[1], s[2])
-    a = acc[i] * mobility(row, yielded[i])
+    mob = mobility(row, yielded[i])
+    a = acc[i]
     u_half = u0 + (0.5 * dt) * a
-    u = u0 + dt * a
+    u = velocity(u0, dt * a, row, mob)
     rho = dbc_density(s[3] + dt * drho[i], row.rho_min)
-    x = posd0[i] + wp.vec3d((dt * row.mobile) * u_half)  # unyielded: du/dt = 0, u kept
+    x = posd0[i] + wp.vec3d((dt * mob) * u_half)  # unyielded sediment and walls do not move
     store(i, x, u, rho, row, origin, period_x, posd, pos, vel)

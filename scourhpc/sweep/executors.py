@@ -141,8 +141,10 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
 
     try:
         old_term = signal.signal(signal.SIGTERM, _term)
+        # also Ctrl-C explicitly: a sweep started from a background job inherits SIGINT ignored
+        old_int = signal.signal(signal.SIGINT, _term)
     except ValueError:   # not the main thread: leave signals alone
-        old_term = None
+        old_term = old_int = None
     try:
         while queue or running:
             while queue and len(running) < parallel:
@@ -173,6 +175,7 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
                     finish(p, proc, t0, attempt, "timeout")
     except KeyboardInterrupt:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)   # a second signal must not cut the clean-up short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         for p, proc, t0, attempt, _ in running.values():
             _kill_group(proc, grace_s=5.0)
             finish(p, proc, t0, attempt, "interrupted")
@@ -180,6 +183,7 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+            signal.signal(signal.SIGINT, old_int)
     return outcomes
 
 

@@ -1,7 +1,11 @@
 """Stability monitor: every `stability.check_every` steps one device reduction checks for non-finite values,
 densities outside the band, particles outside the domain, a collapsing time step and energy growing without a
 source. Particles beyond an open side are removed and counted. The state at the last passed check is kept on the
-device, so a failed run leaves a snapshot that `scourhpc run --resume` starts from."""
+device, so a failed run leaves a snapshot that `scourhpc run --resume` starts from.
+
+The checks are written once for both solvers: every value a decision rests on goes through a combining hook
+(`_combine`, `_total`, `_largest`, `_merge_worst`), the identity here; the MPI monitor (parallel/monitor.py)
+makes them collectives, so every rank reaches the same decision at the same step."""
 
 from __future__ import annotations
 
@@ -24,10 +28,35 @@ class Unstable(RuntimeError):
 
 
 GOOD_FIELDS = ("posd", "pos", "vel", "phase", "id", "yielded", "mirror")
+REDUCE_OPS = ("sum", "max", "sum", "max", "sum", "sum")  # how each output of the `diagnostics` kernel combines
+WORST = 10  # particles named in a diagnostic
+
+
+def domain_exits(scene, table, h: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(closed, open): masks of the moving particles in `h` (State.host() fields) beyond a closed side of the
+    domain box, and beyond an open side (and no closed one). Walls never move, so they never count."""
+    x = h["position"]
+    mobile = table.mobile[h["phase"]] > 0.5
+    out_any = np.zeros(len(x), bool)
+    through_open = np.zeros(len(x), bool)
+    for a in range(scene.dim):
+        below, above = x[:, a] < scene.domain_min[a], x[:, a] > scene.domain_max[a]
+        out_any |= below | above
+        if f"{AXES[a]}-" in scene.open_sides:
+            through_open |= below
+        if f"{AXES[a]}+" in scene.open_sides:
+            through_open |= above
+    out_any &= mobile
+    through_open &= mobile
+    return out_any & ~through_open, through_open
 
 
 class Monitor:
-    def __init__(self, solver):
+    collective = False  # the MPI monitor: an Unstable raised here is raised by every rank at once
+
+    def __init__(self, solver, particles: Particles | None = None):
+        """`particles`: the whole initial set (the energy floor scales with the total mobile mass); by default
+        the solver's own."""
         self.solver = solver
         sc = solver.scene
         self.cfg = sc.stability
@@ -47,8 +76,25 @@ class Monitor:
         t = solver.model.table
         mob = t.kind < 2
         u_ref = float(np.max(t.c0)) / 10.0  # the speed scale of eq. 3.8
-        m_tot = float(np.sum(t.mass[solver.particles.phase] * mob[solver.particles.phase]))
+        ph = (solver.particles if particles is None else particles).phase
+        m_tot = float(np.sum(t.mass[ph] * mob[ph]))
         self.ke_floor = 1e-4 * 0.5 * m_tot * u_ref**2
+
+    # ---------------------------------------------------------------- combining hooks (identity: one process)
+    def _combine(self, v: np.ndarray) -> np.ndarray:
+        """The `diagnostics` kernel's outputs of this process -> over the whole run (REDUCE_OPS)."""
+        return v
+
+    def _total(self, a: np.ndarray) -> np.ndarray:
+        """Per-process counts -> their sum over the run."""
+        return a
+
+    def _largest(self, x: float) -> float:
+        return x
+
+    def _merge_worst(self, cand: list[tuple[float, dict]]) -> list[dict]:
+        """(speed, entry) candidates of this process, fastest first -> the WORST fastest of the run."""
+        return [e for _, e in cand[:WORST]]
 
     # ------------------------------------------------------------------------------------------ reductions
     def reduce(self) -> dict[str, float]:
@@ -59,7 +105,7 @@ class Monitor:
         wp.launch(diagnostics, nt, inputs=[st.vel, st.pos, st.posd, st.phase, m.rows, m.sim.gravity,
                                            wp.vec3d(*self.lo), wp.vec3d(*self.hi), st.n, nt],
                   outputs=[self.out], device=s.device)
-        ke, u2, bad, dev, pe, outside = (float(v) for v in self.out.numpy())
+        ke, u2, bad, dev, pe, outside = (float(v) for v in self._combine(self.out.numpy().astype(np.float64)))
         return {"kinetic_energy": ke, "max_speed": math.sqrt(max(u2, 0.0)), "non_finite": int(bad),
                 "max_density_deviation": dev, "potential_energy": pe, "outside": int(outside)}
 
@@ -100,53 +146,47 @@ class Monitor:
             self.dt_floor = 1e-3 * dt  # relative to the first step
         if not dt >= self.dt_floor and limit != "output time":
             self.check(final=True)  # a NaN upstream collapses dt: report the non-finite particles, not the symptom
+            def fast(h):
+                u = np.linalg.norm(h["velocity"], axis=1)
+                return u >= 0.5 * self._largest(float(np.max(u, initial=0.0)))
             self._fail("dt_floor", f"time step {dt:.3g} s fell below the floor {self.dt_floor:.3g} s "
-                       f"(limited by the {limit} criterion; stability.dt_floor)",
-                       lambda h: np.linalg.norm(h["velocity"], axis=1) >= np.linalg.norm(h["velocity"], axis=1).max()
-                       * 0.5)
+                       f"(limited by the {limit} criterion; stability.dt_floor)", fast)
 
     def _fail(self, check: str, message: str, select) -> None:
         s = self.solver
         h = s.state.host()
         sel = np.nonzero(select(h))[0]
         speed = np.nan_to_num(np.linalg.norm(h["velocity"], axis=1), nan=np.inf)
-        sel = sel[np.argsort(-speed[sel])][:10]
-        worst = [{"id": int(h["id"][k]), "phase": s.model.table.names[int(h["phase"][k])],
-                  "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
-                  "density": float(h["density"][k]), "pressure": float(h["pressure"][k])} for k in sel]
-        raise Unstable({"message": message, "check": check, "step": s.step_count, "time": s.time, "worst": worst,
-                        "last_good": None if self.good is None else {"step": self.good["step"],
-                                                                     "time": self.good["time"]}})
+        sel = sel[np.argsort(-speed[sel])][:WORST]
+        cand = [(float(speed[k]), {"id": int(h["id"][k]), "phase": s.model.table.names[int(h["phase"][k])],
+                                   "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
+                                   "density": float(h["density"][k]), "pressure": float(h["pressure"][k])})
+                for k in sel]
+        good = None if self.good is None else {"step": self.good["step"], "time": self.good["time"]}
+        e = Unstable({"message": message, "check": check, "step": s.step_count, "time": s.time,
+                      "worst": self._merge_worst(cand), "last_good": good})
+        e.collective = self.collective
+        raise e
 
     # ------------------------------------------------------------------------------------ open-side outflow
     def _remove_outflow(self) -> None:
         """Particles beyond an open side leave the run (counted per phase); beyond a closed side is a failure."""
         s = self.solver
-        sc = s.scene
         h = s.state.host()
-        x = h["position"]
-        mobile = s.model.table.mobile[h["phase"]] > 0.5
-        out_any = np.zeros(len(x), bool)
-        through_open = np.zeros(len(x), bool)
-        for a in range(sc.dim):
-            below, above = x[:, a] < sc.domain_min[a], x[:, a] > sc.domain_max[a]
-            out_any |= below | above
-            if f"{AXES[a]}-" in sc.open_sides:
-                through_open |= below
-            if f"{AXES[a]}+" in sc.open_sides:
-                through_open |= above
-        out_any &= mobile
-        through_open &= mobile
-        closed = out_any & ~through_open
-        if closed.any():
-            self._fail("left_domain", f"{int(closed.sum())} particle(s) left the domain through a closed side "
+        table = s.model.table
+        closed, through_open = domain_exits(s.scene, table, h)
+        n_closed = int(self._total(np.array([float(closed.sum())]))[0])
+        if n_closed:
+            self._fail("left_domain", f"{n_closed} particle(s) left the domain through a closed side "
                        "(add the side to domain.open if it is an outlet)", lambda hh: closed)
-        keep = ~through_open
-        names = s.model.table.names
-        for k in np.unique(h["phase"][through_open]):
-            c = int(np.sum(h["phase"][through_open] == k))
+        gone = self._total(np.bincount(h["phase"][through_open], minlength=table.n).astype(np.float64))
+        names = table.names
+        for k in np.nonzero(gone)[0]:
+            c = int(gone[k])
             self.removed[names[k]] = self.removed.get(names[k], 0) + c
-            self.removed_mass[names[k]] = self.removed_mass.get(names[k], 0.0) + c * float(s.model.table.mass[k])
+            self.removed_mass[names[k]] = self.removed_mass.get(names[k], 0.0) + c * float(table.mass[k])
+        x = h["position"]
+        keep = ~through_open
         st = s.state
         yielded = st.yielded.numpy()[: st.n][keep]
         parts = Particles(position=x[keep], velocity=h["velocity"][keep], density=h["density"][keep],

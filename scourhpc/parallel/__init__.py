@@ -5,5 +5,6 @@
 The solver sees a rank-local particle set plus read-only halos (solver.py); the CLI enters through
 `run.run_parallel` when launched under mpiexec. Modules: comm (interruptible MPI waits, failure channel),
 decomp (slab geometry, cuts), kernels (the (cell, id) sort, halo and migration selection), buffers (pinned
-staging), recorders (owner-summed gauges/probes/profiles), config (environment settings, fault injection).
+staging), recorders (owner-summed gauges/probes/profiles), monitor (the serial stability checks, decided
+collectively), config (environment settings, fault injection).
 """

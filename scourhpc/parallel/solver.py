@@ -19,6 +19,8 @@ need no copy here:
   compute_dt()  halo accelerations zeroed, the serial dt, then the global MIN over ranks
   step()        the serial step, then migration (owners by coordinate; halos dropped) and every N steps a
                 rebalance (new cuts + migration)
+  check_stable() the serial monitor with collective reductions (monitor.py): non-finite values, domain exits
+                (open-side outflow removed and counted, closed sides a failure), density band, energy growth
 
 Halos are integrated with the rest (cheaper than masking every kernel) but never read afterwards: they are
 overwritten by the refresh and dropped at migration. Halo particle order is fixed for the step, so refreshes
@@ -58,6 +60,7 @@ from scourhpc.parallel.kernels import (
     zero_ghost_float,
     zero_ghost_vec3,
 )
+from scourhpc.parallel.monitor import ParallelMonitor
 from scourhpc.phases import build_table
 from scourhpc.plan import plan_flags
 from scourhpc.scene import AXES, Scene, SceneError
@@ -171,6 +174,7 @@ class ParallelSolver(Solver):
         mine = decomp.owners(x, self.cuts) == comm.rank
         super().__init__(scene, device, particles=subset(particles, mine))
         self._set_cuts(self.cuts)  # again, now that the device is known
+        self.monitor = ParallelMonitor(self, particles)  # the serial checks, decided together by every rank
         self.period = float(self.model.grid.period_x) if self.axis == 0 else 0.0
         self.extent = (float(scene.domain_min[self.axis]), float(scene.domain_max[self.axis]))
         self.halo_mode, self.halo_depth = self._halo_plan()
@@ -390,16 +394,12 @@ class ParallelSolver(Solver):
             # (dt, limit, non-finite flag) of every rank: one collective for all three
             both = self.comm.allgather([dt, code, float(self.bad_state)])
         if np.any(both[:, 2] > 0):
-            self.check_stable()  # collective: every rank gets here at the same step and raises the same Unstable
+            self.monitor.check(final=True)  # collective: every rank gets here and raises the same non_finite
         k = int(np.argmin(both[:, 0]))
         c = int(both[k, 1])
         self.dt_limit = DT_LIMITS[c] if c < len(DT_LIMITS) else "other"
         dt = float(both[k, 0])
-        try:
-            self.monitor.check_dt(dt, self.dt_limit)  # the same global dt on every rank
-        except Unstable as e:
-            e.collective = True
-            raise
+        self.monitor.check_dt(dt, self.dt_limit)  # the same global dt on every rank: a collective decision
         return dt
 
     def step(self, t_cap: float = math.inf) -> float:
@@ -546,40 +546,17 @@ class ParallelSolver(Solver):
         return ev
 
     # ------------------------------------------------------------------------------------- global views
-    def diagnostics(self) -> dict[str, float]:
-        if self._expanded:
-            self.migrate()  # drop halos: they would be counted twice
-        if self.state.n:
-            d = super().diagnostics()
-        else:
-            d = {"kinetic_energy": 0.0, "max_speed": 0.0, "non_finite": 0, "max_density_deviation": 0.0}
-        s = self.comm.allreduce([d["kinetic_energy"], d["non_finite"]], "sum")
-        x = self.comm.allreduce([d["max_speed"], d["max_density_deviation"]], "max")
-        return {"kinetic_energy": float(s[0]), "max_speed": float(x[0]), "non_finite": int(s[1]),
-                "max_density_deviation": float(x[1])}
-
-    def check_stable(self) -> dict[str, float]:
-        d = self.diagnostics()
+    def check_stable(self, final: bool = False) -> dict[str, float]:
+        """The serial monitor's checks, collective (parallel/monitor.py): non-finite values, domain exits (open
+        sides: removal and counting; closed sides: left_domain), density band, energy growth; then the last good
+        state (the compact, owned particles) is kept for --resume. Every rank raises the same Unstable."""
+        d = self.monitor.check(final=final)
         if d["max_speed"] * self.dt > self.skin:
             # the halo skin no longer covers a step's relative motion: neighbours near slab faces may be missed
             if self.skin_warnings == 0 and self.root:
                 print(f"scourhpc: warning: u_max dt = {d['max_speed'] * self.dt:.3g} m exceeds the halo skin "
                       f"{self.skin:.3g} m; raise SCOURHPC_HALO_SKIN", file=sys.stderr)
             self.skin_warnings += 1
-        if d["non_finite"] > 0:
-            h = self.state.host()  # compact after diagnostics(): owned particles only
-            vals = np.c_[h["position"], h["velocity"], h["density"], h["pressure"]]
-            bad = np.nonzero(~np.all(np.isfinite(vals), axis=1))[0][:10]
-            names = self.model.table.names
-            worst = [{"id": int(h["id"][k]), "rank": self.comm.rank, "phase": names[int(h["phase"][k])],
-                      "position": h["position"][k].tolist(), "velocity": h["velocity"][k].tolist(),
-                      "density": float(h["density"][k]), "pressure": float(h["pressure"][k])} for k in bad]
-            worst = [w for part in self.comm.allgather_obj(worst) for w in part][:10]
-            e = Unstable({"message": f"non-finite values in {d['non_finite']} particle(s)", "check": "non_finite",
-                          "step": self.step_count, "time": self.time, "worst": worst})
-            e.collective = True  # every rank raises it at the same point, so the run can end in order
-            raise e
-        self.monitor.save_good()  # compact state (owned particles): the last good state for --resume
         return d
 
     def particle_counts(self) -> dict[str, int]:
@@ -679,7 +656,7 @@ class ParallelSolver(Solver):
                     self.neighbours()
                     record()
                 bar.update(self.time, self.dt, self.step_count)
-            self.check_stable()
+            self.check_stable(final=True)
         except Unstable as e:
             if not getattr(e, "collective", False):
                 # raised by one rank alone (a serial check inside the step): the others are blocked in MPI, so
@@ -720,7 +697,8 @@ class ParallelSolver(Solver):
         tmax = {k: max(r["time_per_pass"].get(k, 0.0) for r in per_rank) for k in passes}
         counts1 = [r["n_own"] for r in per_rank]
         info.update(status=status, steps=self.step_count, simulated_time=self.time, wall_time=wall,
-                    time_per_pass=tmax, mass_initial=mass0, mass_final=mass1, diagnostics=final_diag,
+                    time_per_pass=tmax, mass_initial=mass0, mass_final=mass1, outflow=dict(self.monitor.removed),
+                    outflow_mass=dict(self.monitor.removed_mass), diagnostics=final_diag,
                     particle_steps_per_second=self.n_global * self.step_count / max(wall, 1e-9))
         info.data["decomposition"].update(
             cuts_final=self.cuts.tolist(), particles_per_rank_final=counts1,

@@ -206,12 +206,11 @@ def test_mpi_raising_rank_then_resume(tmp_path):
 
 
 # ------------------------------------------------------------------------------ domain guards under MPI
-@pytest.mark.xfail(strict=True, reason="known gap (issue 7 note): under MPI the monitor checks non-finite values, "
-                   "the time step and the last good state collectively, but not the domain exits and open-side "
-                   "outflow, which run in the serial monitor only")
+# the serial monitor's domain checks, made collective (scourhpc/parallel/monitor.py)
 def test_mpi_closed_side_is_a_failure(tmp_path):
     """In a domain only 0.2 m tall the collision's spray leaves through the closed y sides: the serial monitor
-    stops the run (left_domain, exit 3); the same run on 2 ranks must too."""
+    stops the run (left_domain, exit 3); the same run on 2 ranks must too, at the same check, naming the same
+    particles (measured: step 210, 4 particles, on rank 1 with 2 ranks), leaving the last good snapshot."""
     d = crossing()
     d["domain"] = {"min": [0.0, -0.05], "max": [1.0, 0.15]}
     serial = solver_for(d).run(tmp_path / "serial", progress=False)
@@ -225,15 +224,18 @@ def test_mpi_closed_side_is_a_failure(tmp_path):
           f"status {info['status']}, {(info.get('diagnostic') or {}).get('check')}; particles outside at the end "
           f"{int(np.sum((y < -0.05) | (y > 0.15)))}")
     assert r.returncode == 3 and info["status"] == "unstable", (r.returncode, info["status"])
-    assert info["diagnostic"]["check"] == "left_domain"
+    dg, ds = info["diagnostic"], serial["diagnostic"]
+    assert dg["check"] == "left_domain" and dg["step"] == ds["step"] and dg["message"] == ds["message"]
+    # the same particles named as by the serial monitor (ties in speed may come in another order), beyond a
+    # closed y side, each with the rank that owns it
+    assert sorted(w["id"] for w in dg["worst"]) == sorted(w["id"] for w in ds["worst"])
+    assert all(not -0.05 <= w["position"][1] <= 0.15 and w["rank"] in (0, 1) for w in dg["worst"])
+    assert dg["last_good_snapshot"] and dg["last_good"]["step"] < dg["step"]
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (issue 7 note): under MPI the monitor checks non-finite values, "
-                   "the time step and the last good state collectively, but not the domain exits and open-side "
-                   "outflow, which run in the serial monitor only")
 def test_mpi_open_side_outflow(tmp_path):
-    """The block runs out through an open x+ side at x = 0.8 m: removed and counted on 2 ranks as in serial,
-    the rest conserved exactly."""
+    """The block runs out through an open x+ side at x = 0.8 m: removed and counted on 2 ranks as in serial
+    (the same particles, measured: 76 of 200), the rest conserved exactly."""
     d = crossing()
     d["domain"]["max"][0] = 0.8
     d["domain"]["open"] = ["x+"]
@@ -248,6 +250,7 @@ def test_mpi_open_side_outflow(tmp_path):
     fl, _ = snapshot_by_id(latest_snapshot(tmp_path / "n2"))
     print(f"\nopen side: serial outflow {serial['outflow']}; 2 ranks {info.get('outflow')}, {len(fl['id'])} particles "
           f"left in the domain, largest x {fl['position'][:, 0].max():.3f} m")
-    assert info.get("outflow") == serial["outflow"]
+    assert info.get("outflow") == serial["outflow"] and info["outflow_mass"] == serial["outflow_mass"]
+    assert np.array_equal(fl["id"], np.sort(s.state.host()["id"]))  # the same particles removed
     assert np.all(fl["position"][:, 0] <= 0.8)
     assert_healthy(fl, s.model.table, s.scene.stability.density_band, ini, info.get("outflow"), info, "MPI outflow")

@@ -295,12 +295,27 @@ def tension_scene(cohesion: float, v: float = 1.0, end: float = 0.05) -> dict:
                           sed={"viscosity": 1.0, "hbp_m": 1.0, "hbp_n": 1.0, "cohesion": cohesion})
 
 
+RAREFY = 3e-3  # the c = 100 Pa variant's initial density deficit
+
+
 @pytest.fixture(scope="module", params=[100.0, 0.0], ids=["c100", "c0"])
 def tension(request, tmp_path_factory):
     from scourhpc.effects.yield_dp import dp_alpha_kappa
 
-    d = tension_scene(request.param)
-    s = solver_for(d)
+    c = request.param
+    if c > 0:
+        # c = 100 Pa: a pulled block translates rigidly (II_D = 0), is unyielded and so at rest at once
+        # (section 3.4.3) and never reaches tension; instead the blocks start at rest, rarefied by 0.3 % (as
+        # after an unloading), which puts the skeleton into tension where the lithostatic load is small
+        d = tension_scene(c, v=0.0)
+        s0 = solver_for(d)
+        parts = s0.particles
+        sed = parts.phase == s0.model.table.names.index("sediment")
+        parts.density[sed] *= 1.0 - RAREFY
+        s = solver_for(d, particles=parts)
+    else:
+        d = tension_scene(c)
+        s = solver_for(d)
     ini = initial_of(s)
     t = s.model.table
     k = t.names.index("sediment")
@@ -337,21 +352,18 @@ def tension(request, tmp_path_factory):
 
 
 def test_drucker_prager_tension(tension):
-    """Blocks pulled apart at 2 x 1 m/s: the skeleton pressure goes negative; the yield strength that the run
-    uses (read back from the HBP viscosity, f1 = 2 mu_eff = |tau_y| m (1 - e^-ms) / (ms) + 2 mu) is the clamped
+    """Sediment in tension (negative skeleton pressure): the yield strength that the run uses (read back from the
+    HBP viscosity, f1 = 2 mu_eff = |tau_y| m (1 - e^-ms) / (ms) + 2 mu) is the clamped
     tau_y = max(0, -alpha max(p_eff, 0) + kappa) >= kappa, never the negative strength that the DP line would
-    give there. Measured on the dev VM (c = 100 Pa, 176 steps): p_eff down to -12.6 kPa, 48-118 of the 120
-    particles in tension per sample, the unclamped strength would be negative on 118 of them (down to -8.9 kPa);
-    the strength read back on every particle matches the clamped one (within 1 % - 1.19 Pa), its minimum is
-    kappa = 119.49 Pa; nothing yields, the blocks keep 1.000 m/s; density within 5.1 %. Bounds: the case reaches
+    give there. c = 0: blocks pulled apart at 2 x 1 m/s (the seam yields and opens). c = 100 Pa: pulled blocks would
+    translate rigidly, be unyielded and stop at once, so they start at rest rarefied by 0.3 %. Measured on the dev
+    VM (176 steps): c = 100 Pa, p_eff down to -353 Pa, all 120 particles in tension, the unclamped strength would
+    be negative on 80 (down to -134 Pa); the strength read back on every particle is the clamped one, minimum
+    kappa = 119.49 Pa; nothing yields or moves; density within 0.3 %. c = 0: p_eff down to -557 Pa, the unclamped
+    strength negative on up to 10 particles, read back 0 there; max speed 0.25 m/s. Bounds: the case reaches
     tension below -kappa / |alpha|; read-back within 1 % + 0.5 Pa; >= kappa; no speed above the initial one; no
-    sediment below the bed surface. c = 0 fails for real (see the report: unyielded particles keep their velocity
-    and plough through the block and into the bed)."""
+    sediment below the bed surface. Removing the clamp in yield_strength makes the read-back bound fail."""
     d, s, ini, rec, info, kappa = tension
-    if d["phases"]["sediment"]["cohesion"] > 0 and max(r["n_negative_raw"] for r in rec) == 0:
-        pytest.skip("with c = 100 Pa both blocks translate rigidly (II_D = 0), so they are unyielded and, since "
-                    "unyielded sediment is at rest (section 3.4.3), stop at once: this variant never reaches "
-                    "tension and needs a redesign (a sheared, yielded block)")
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()
     num = assert_healthy(h, s.model.table, s.scene.stability.density_band, ini, info.get("outflow"), info, "tension")

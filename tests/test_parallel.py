@@ -196,6 +196,83 @@ def test_dambreak_matches_one_rank(dambreak_runs, n):
 
 @mpi
 @pytest.mark.mpi
+def test_overlap_is_bit_identical(dambreak_runs, tmp_path):
+    """SCOURHPC_HALO_OVERLAP=on (2 ranks, deep halos: the wall-velocity, stress and rates chain): the corrector's
+    refresh travels while the evaluation runs, the band near the slab faces is redone on the arrived halos, and
+    every snapshot and gauge is bit for bit that of the run without overlap (and of 1 rank)."""
+    out = tmp_path / "overlap"
+    r = mpirun(2, out, DAMBREAK, {"SCOURHPC_HALO_OVERLAP": "on"})
+    assert r.returncode == 0, r.stdout + r.stderr
+    i = run_json(out)
+    assert i["decomposition"]["halo_overlap"] == "on" and run_json(dambreak_runs[2])["decomposition"]["halo_overlap"] \
+        .startswith("off")
+    dev_off, dev_1 = compare_runs(dambreak_runs[2], out), compare_runs(dambreak_runs[1], out)
+    ranks = i["ranks_detail"]
+    print(f"\noverlap, 2 ranks: deviation from no overlap {dev_off}; band redone / sub-problem / owned / halo per "
+          f"rank {[(r['mean_band'], r['mean_band_subproblem'], r['n_own'], round(r['mean_halo'])) for r in ranks]}")
+    assert all(v == 0.0 for v in dev_off.values()), dev_off
+    assert all(v <= TOL for v in dev_1.values()), dev_1
+    for k in ("halo_band", "band_rates", "band_stress", "halo_transfer"):
+        assert i["time_per_pass"][k] > 0, k
+    assert all(0 < r["mean_band"] <= r["mean_band_subproblem"] <= r["n_own"] + r["mean_halo"] + 1 for r in ranks)
+
+
+@mpi
+@pytest.mark.mpi
+def test_overlap_exchange_mode(tmp_path):
+    """The same with artificial viscosity (the rates pass alone: 2h exchange halos, a band of 2h + skin): 3 ranks
+    with overlap against 1 rank, bit for bit; the band is a part of the slab only."""
+    args = ["dambreak2d", "--end-time", "0.006", "--set", "output.snapshot_interval=0.003",
+            "--set", "physics.viscosity=artificial"]
+    r1 = mpirun(1, tmp_path / "n1", args)
+    r3 = mpirun(3, tmp_path / "n3", args, {"SCOURHPC_HALO_OVERLAP": "on"})
+    assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr
+    i = run_json(tmp_path / "n3")
+    assert i["decomposition"]["halo_mode"] == "exchange" and i["decomposition"]["halo_overlap"] == "on"
+    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
+    assert all(v == 0.0 for v in dev.values()), dev
+    mid = i["ranks_detail"][1]  # two faces, yet most of its slab is interior
+    print(f"\noverlap, exchange mode, 3 ranks: middle rank redoes {mid['mean_band']:.0f} of {mid['n_own']} + "
+          f"{mid['mean_halo']:.0f} halo particles (sub-problem {mid['mean_band_subproblem']:.0f})")
+    assert mid["mean_band"] < 0.75 * (mid["n_own"] + mid["mean_halo"])
+
+
+@mpi
+@pytest.mark.mpi
+def test_overlap_face_through_an_obstacle(tmp_path):
+    """A flow over a sill whose wall particles the slab face cuts (uniform slabs: the face at x = 0.25 m): the
+    wall-velocity pass reads around mirror points up to 4h along x, which widens the band's sub-problem (measured:
+    15.8 h deep instead of 12.5 h); overlap on 2 ranks against 1 rank, bit for bit. (With the band narrowed to
+    2h + skin the pressures depart by 2e-5: the comparison does see a band too thin.)"""
+    import tomli_w
+
+    from scourhpc.scene import load_scene_dict
+
+    d = load_scene_dict("dambreak2d")
+    d["scene"].update(dx=0.005, end_time=0.02)
+    u = [0.6, 0.0]
+    d["fluid"] = [{"phase": "water", "min": [0.0, 0.0], "max": [0.22, 0.07], "velocity": u},
+                  {"phase": "water", "min": [0.28, 0.0], "max": [0.5, 0.07], "velocity": u},
+                  {"phase": "water", "min": [0.22, 0.035], "max": [0.28, 0.07], "velocity": u}]
+    d["walls"].append({"type": "box", "name": "sill", "min": [0.22, 0.0], "max": [0.28, 0.035]})
+    d["output"].update(gauge_interval=0.005, snapshot_interval=0.01)
+    scene = tmp_path / "sill.toml"
+    scene.write_text(tomli_w.dumps(d))
+    env = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
+    r1 = mpirun(1, tmp_path / "n1", [str(scene)], env)
+    r2 = mpirun(2, tmp_path / "n2", [str(scene)], {**env, "SCOURHPC_HALO_OVERLAP": "on"})
+    assert r1.returncode == 0 and r2.returncode == 0, r1.stderr + r2.stderr
+    i = run_json(tmp_path / "n2")
+    assert i["decomposition"]["cuts_final"] == [0.25] and i["decomposition"]["halo_mode"] == "deep"
+    widths = [[w / i["h"] for w in r["band_widths"]] for r in i["ranks_detail"]]
+    print(f"\noverlap through a sill: band / sub-problem depths (h) per rank {widths}")
+    assert all(b == pytest.approx(6.25) and sub > 12.5 + 1.0 for b, sub in widths)
+    dev = compare_runs(tmp_path / "n1", tmp_path / "n2")
+    assert all(v == 0.0 for v in dev.values()), dev
+
+
+@mpi
+@pytest.mark.mpi
 def test_shifting_matches_one_rank(tmp_path):
     """Particle shifting reads the neighbours' corrected state after the corrector: halos are refreshed there
     and made two supports deep (without the refresh the velocities differ by ~2e-3 after 100 steps)."""

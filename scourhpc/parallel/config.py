@@ -11,6 +11,10 @@ environment, with a dataclass for programmatic use:
                           deep: halos k * 2h deep for the k neighbour passes of an evaluation, computed locally,
                           no exchange inside an evaluation; auto: exchange where the plan's passes are the known
                           ones, deep as soon as the plan has another pass (whose outputs we know nothing of)
+  SCOURHPC_HALO_OVERLAP   off | on          on: the halo refresh before the corrector's evaluation is sent
+                          non-blocking while that evaluation runs on the whole rank (exact wherever no halo value
+                          reaches); then the band within reach of the slab faces is evaluated again on the arrived
+                          halos (solver.py, "overlap"). Results bit for bit those of off. Default off.
 
 Fault injection for the failure tests (never set in production):
   SCOURHPC_FAULT_RANK=r, SCOURHPC_FAULT_STEP=k   rank r raises RuntimeError at the start of step k
@@ -32,6 +36,7 @@ class ParallelConfig:
     balance_by: str = "count"
     halo_skin: float = 0.25  # in units of h
     halo_mode: str = "auto"
+    halo_overlap: bool = False
     fault_rank: int | None = None
     fault_step: int | None = None
 
@@ -63,6 +68,10 @@ class ParallelConfig:
         c.halo_mode = e.get("SCOURHPC_HALO_MODE", c.halo_mode).strip().lower()
         if c.halo_mode not in ("auto", "exchange", "deep"):
             raise SceneError(f"SCOURHPC_HALO_MODE={c.halo_mode}: use auto, exchange or deep")
+        ov = e.get("SCOURHPC_HALO_OVERLAP", "").strip().lower()
+        if ov not in ("", "off", "on", "0", "1"):
+            raise SceneError(f"SCOURHPC_HALO_OVERLAP={ov}: use on or off")
+        c.halo_overlap = ov in ("on", "1")
         if e.get("SCOURHPC_FAULT_RANK") is not None and e.get("SCOURHPC_FAULT_RANK") != "":
             c.fault_rank = _int(e, "SCOURHPC_FAULT_RANK", 0)
             c.fault_step = _int(e, "SCOURHPC_FAULT_STEP", 0)

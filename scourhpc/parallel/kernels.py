@@ -129,3 +129,87 @@ def zero_ghost_float(ghost: wp.array(dtype=wp.int32), x: wp.array(dtype=float)):
     i = wp.tid()
     if ghost[i] != 0:
         x[i] = 0.0
+
+
+# ------------------------------------------------------------------------ overlap: the band near the slab faces
+@wp.func
+def depth_in_slab(x: wp.float64, lo: wp.float64, hi: wp.float64) -> wp.float64:
+    """Distance from x into the slab [lo, hi), from its nearer face (negative outside)."""
+    return wp.min(x - lo, hi - x)
+
+
+@wp.kernel
+def band_flags(posd: wp.array(dtype=wp.vec3d), ghost: wp.array(dtype=wp.int32), axis: int, lo: wp.float64,
+               hi: wp.float64, d_band: wp.float64, d_sub: wp.float64, flag_b: wp.array(dtype=wp.int32),
+               flag_s: wp.array(dtype=wp.int32)):
+    """flag_b: the band whose results are redone (halos, and owned particles within d_band of a face);
+    flag_s: the band's sub-problem (halos, and owned particles within d_sub > d_band), a superset of flag_b."""
+    i = wp.tid()
+    fb = int(1)
+    fs = int(1)
+    if ghost[i] == 0:
+        d = depth_in_slab(posd[i][axis], lo, hi)
+        if d >= d_band:
+            fb = 0
+        if d >= d_sub:
+            fs = 0
+    flag_b[i] = fb
+    flag_s[i] = fs
+
+
+@wp.kernel
+def mirror_reach(posd: wp.array(dtype=wp.vec3d), ghost: wp.array(dtype=wp.int32), mirror: wp.array(dtype=wp.vec3),
+                 axis: int, lo: wp.float64, hi: wp.float64, near: wp.float64, zone: wp.float64,
+                 out: wp.array(dtype=float)):
+    """How far the wall mirror offsets of owned particles move the point the wall-velocity pass reads around:
+    out[0] = largest shift toward the faces among mirror points within `near` of a face (walls that read stale
+    halo values though they lie deeper), out[1] = largest shift away from the faces among walls within `zone`."""
+    i = wp.tid()
+    if ghost[i] != 0:
+        return
+    m = wp.float64(mirror[i][axis])
+    if m == wp.float64(0.0):
+        return
+    x = posd[i][axis]
+    d0 = depth_in_slab(x, lo, hi)
+    d1 = depth_in_slab(x + m, lo, hi)
+    if d1 < near:
+        wp.atomic_max(out, 0, float(d0 - d1))
+    if d0 < zone:
+        wp.atomic_max(out, 1, float(d1 - d0))
+
+
+@wp.kernel
+def band_index(flag_s: wp.array(dtype=wp.int32), scan_s: wp.array(dtype=wp.int32), flag_b: wp.array(dtype=wp.int32),
+               scan_b: wp.array(dtype=wp.int32), s_idx: wp.array(dtype=wp.int32), b_full: wp.array(dtype=wp.int32),
+               b_sub: wp.array(dtype=wp.int32)):
+    """s_idx: full index of each sub-problem slot (cell order kept); (b_full, b_sub): each redone particle's
+    full index and its slot in the sub-problem."""
+    i = wp.tid()
+    if flag_s[i] != 0:
+        k = scan_s[i]
+        s_idx[k] = i
+        if flag_b[i] != 0:
+            m = scan_b[i]
+            b_full[m] = i
+            b_sub[m] = k
+
+
+@wp.kernel
+def band_starts(starts: wp.array(dtype=wp.int32), scan_s: wp.array(dtype=wp.int32), flag_s: wp.array(dtype=wp.int32),
+                n: int, out: wp.array(dtype=wp.int32)):
+    """The cell starts of the sub-problem: the number of its particles before each cell's first full index (the
+    sub-problem is the full sorted order restricted to it, so its cells are the full cells restricted)."""
+    c = wp.tid()
+    k = starts[c]
+    if k >= n:
+        out[c] = scan_s[n - 1] + flag_s[n - 1]
+    else:
+        out[c] = scan_s[k]
+
+
+@wp.kernel
+def scatter_pairs(src: wp.array(dtype=Any), src_idx: wp.array(dtype=wp.int32), dst_idx: wp.array(dtype=wp.int32),
+                  dst: wp.array(dtype=Any)):
+    k = wp.tid()
+    dst[dst_idx[k]] = src[src_idx[k]]

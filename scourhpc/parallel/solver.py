@@ -15,6 +15,17 @@ need no copy here:
                   deep      halos k x 2h deep for the k neighbour passes of an evaluation: each pass eats 2h of
                             exactness, so the halo values the slab's particles read are exact without any
                             exchange inside the evaluation (chosen automatically for passes we do not know)
+  overlap       (SCOURHPC_HALO_OVERLAP=on) the corrector's refresh is posted non-blocking and the evaluation runs
+                on the whole rank while it travels (on CUDA the host waits in MPI while the device computes):
+                exact for every particle no stale halo value reaches through the chain of neighbour passes
+                (2h per pass, plus, for the wall-velocity pass, how far wall mirror points shift toward the
+                faces). The band within that reach + skin of the slab faces, and the halos, are then evaluated
+                again on a sub-problem holding the band and everything its results depend on, copied before the
+                evaluation ran (later passes overwrite fields earlier ones read) and updated with the arrived
+                halos; the band's results replace the stale ones (_band_widths). The sub-problem is the full
+                (cell, id) order restricted, so its sums run in the same order: bit for bit the run without
+                overlap. Not overlapped: the halo build (the sort needs every halo), the exchange mode's
+                mid-evaluation stress exchange, the refresh before shifting (its two passes, same cost/benefit).
   shifting      (when the plan shifts particles) halos refreshed after the corrector and 2 x 2h deep at least
   compute_dt()  halo accelerations zeroed, the serial dt, then the global MIN over ranks
   step()        the serial step, then migration (owners by coordinate; halos dropped) and every N steps a
@@ -36,6 +47,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import warp as wp
@@ -49,12 +61,17 @@ from scourhpc.parallel.buffers import Buffers
 from scourhpc.parallel.comm import Comm, RemoteFailure
 from scourhpc.parallel.config import ParallelConfig
 from scourhpc.parallel.kernels import (
+    band_flags,
+    band_index,
+    band_starts,
     classify,
     compact_index,
     flag_total,
     invert,
+    mirror_reach,
     near_slab,
     scatter,
+    scatter_pairs,
     sort_keys,
     starts_from_keys,
     zero_ghost_float,
@@ -69,6 +86,13 @@ from scourhpc.solver import PassTimer, Solver, Unstable
 KNOWN_PASSES = {"stress", "rates"}  # the pipeline whose halo refresh points the exchange mode knows
 # stress-pass outputs that a later pass may read from neighbours (absent effects have 1-element placeholders)
 POST_STRESS_FIELDS = ("tau_a", "tau_b", "yielded", "conc")
+# what a step changes in the State before an evaluation or the shift reads it from neighbours: positions and
+# densities, velocities and pressures, the yield flags (stress pass), the predictor's accelerations (read by
+# the yield decision of the corrector's stress pass); phase, id and wall mirrors never change within a step
+REFRESH_FIELDS = ("pos", "vel", "yielded", "acc")
+# per-particle fields no evaluation reads or writes (the integrator's, the sort's, the decomposition's): left out
+# of the overlap band's copy
+NOT_EVALUATED = ("posd", "posd0", "velrho0", "id", "ghost")
 DT_LIMITS = ("force", "sound", "viscous", "output time")
 SHIFT_DEPTH = 2  # the shifting pass: concentration, then its gradient, both over neighbours
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
@@ -148,6 +172,31 @@ class HookedTimer(PassTimer):
         return super().__call__(name)
 
 
+class BandTimer:
+    """The timer the band's evaluation runs under: its passes are booked as band_<pass>, and no hook fires (the
+    band has no halo exchange of its own)."""
+
+    def __init__(self, timer: PassTimer):
+        self.timer = timer
+
+    def __call__(self, name: str):
+        return PassTimer.__call__(self.timer, "band_" + name)
+
+
+class BandState:
+    """State-like view of the band's sub-problem: every per-particle State field gathered at the band's indices
+    (`arrays`), the absent effects' placeholders shared; the serial evaluation runs on it unchanged."""
+
+    def __init__(self, full: State, n: int, arrays: dict[str, wp.array]):
+        for k, v in vars(full).items():
+            if isinstance(v, wp.array):
+                setattr(self, k, v)
+        for k, v in arrays.items():
+            setattr(self, k, v)
+        self.n = self.capacity = n
+        self.model, self.device = full.model, full.device
+
+
 def subset(p: Particles, mask: np.ndarray) -> Particles:
     """The particles where `mask` holds, every per-particle field of the dataclass kept (wall mirrors, ...)."""
     return dataclasses.replace(p, **{f.name: getattr(p, f.name)[mask] for f in dataclasses.fields(p)
@@ -202,6 +251,9 @@ class ParallelSolver(Solver):
         self._compute_mark = 0.0
         self.initial_imbalance = decomp.imbalance(np.bincount(decomp.owners(x, self.cuts), minlength=R))
         self.overlap = {"migrate_compact_s": 0.0, "migrate_wait_s": 0.0}
+        self.halo_overlap, self.overlap_note = self._overlap_plan(particles)
+        self.band_sum = self.band_sub_sum = 0.0  # band and sub-problem sizes summed over windows, for run.json
+        self.band_windows = 0
 
     def _halo_plan(self) -> tuple[str, int]:
         """(mode, depth): every non-empty kernel of the plan's Passes is a neighbour pass of one evaluation.
@@ -220,6 +272,22 @@ class ParallelSolver(Solver):
             depth = max(depth, SHIFT_DEPTH)
         return mode, depth
 
+    def _overlap_plan(self, particles: Particles) -> tuple[bool, str]:
+        """Whether the corrector's refresh overlaps its evaluation, and why not where it does not."""
+        if not self.cfg.halo_overlap:
+            return False, "off (SCOURHPC_HALO_OVERLAP)"
+        if self.comm.size == 1:
+            return False, "off: one rank, no halos"
+        if self.halo_mode == "exchange" and self.model.passes.stress is not None:
+            # the band's evaluation would need the stress outputs exchanged in the middle of it
+            return False, "off: the exchange mode refreshes halos between the passes of an evaluation"
+        present = [k for k, v in vars(self.model.passes).items() if v is not None]
+        self._chain = (len(present), "wall_velocity" in present)  # neighbour passes; a wall-mirror pass among them
+        m = particles.mirror
+        self._mirror_global = float(np.max(np.abs(m[:, self.axis]), initial=0.0)) if m is not None and len(m) else 0.0
+        self._widths: tuple[float, float] | None = None  # (band, sub-problem) depths, per set of cuts
+        return True, "on"
+
     # ------------------------------------------------------------------------------------------- helpers
     @property
     def root(self) -> bool:
@@ -227,21 +295,24 @@ class ParallelSolver(Solver):
 
     def _set_cuts(self, cuts: np.ndarray) -> None:
         self.cuts = np.asarray(cuts, dtype=np.float64)
+        self._widths = None
         device = getattr(self, "device", None)
         if device is not None:
             self._cuts_dev = wp.array(self.cuts if self.cuts.size else np.zeros(1), dtype=wp.float64, device=device)
 
     @contextmanager
-    def _wall(self, name: str) -> Iterator[None]:
+    def _wall(self, name: str, sync: bool = True) -> Iterator[None]:
         """Wall-clock section for work that mixes host, device and MPI; on CUDA the device is drained first so
-        earlier kernels are not billed here."""
-        if self.buf.cuda:
+        earlier kernels are not billed here. sync=False: host-only work that device work overlaps (MPI waits
+        while kernels run), so nothing is drained."""
+        sync = sync and self.buf.cuda
+        if sync:
             wp.synchronize_device(self.device)
         t0 = time.perf_counter()
         try:
             yield
         finally:
-            if self.buf.cuda:
+            if sync:
                 wp.synchronize_device(self.device)
             self.timer.total[name] += time.perf_counter() - t0
 
@@ -285,11 +356,17 @@ class ParallelSolver(Solver):
                   deliver: Callable[[str, wp.array, int], None]) -> None:
         """Send `fields` of the particles `index` (grouped by destination per send_counts) and hand what
         arrives (grouped by source per recv_counts) to `deliver(field, device_array, n)`."""
+        pending = self._transfer_start(fields, index)
+        if pending is not None:
+            self._transfer_finish(pending, deliver)
+
+    def _transfer_start(self, fields: tuple[str, ...], index: wp.array) -> tuple | None:
+        """Pack and post (non-blocking); None when this rank neither sends nor receives."""
         st, R = self.state, self.comm.size
         sc, rc = self.send_counts, self.recv_counts
         ns, nr = int(sc.sum()), int(rc.sum())
         if ns == 0 and nr == 0:
-            return
+            return None
         so, ro = np.r_[0, np.cumsum(sc)], np.r_[0, np.cumsum(rc)]
         with self._wall("halo_pack"):
             for f in fields:
@@ -299,7 +376,7 @@ class ParallelSolver(Solver):
                     wp.launch(gather, ns, inputs=[arr, index], outputs=[b.dev], device=self.device)
                     b.to_host(ns)
             self.buf.sync()
-        with self._wall("halo_transfer"):
+        with self._wall("halo_transfer", sync=False):
             sends, recvs = [], []
             for t, f in enumerate(fields):
                 dtype = getattr(st, f).dtype
@@ -307,8 +384,18 @@ class ParallelSolver(Solver):
                 rv = self.buf.get("r:" + f, dtype, nr).view(nr)
                 sends += [(d, TAG_BASE + t, sv[so[d]:so[d + 1]]) for d in range(R) if sc[d]]
                 recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if rc[s]]
-            self.comm.exchange(sends, recvs)
-        with self._wall("halo_unpack"):
+            reqs = self.comm.post(sends, recvs)
+        return fields, reqs, nr
+
+    def _transfer_finish(self, pending: tuple, deliver: Callable[[str, wp.array, int], None],
+                         overlapped: bool = False) -> None:
+        """Wait for the posted messages, then unpack. overlapped: device work was queued since the post, so the
+        wait drains nothing and the unpack is timed on the device, behind that work."""
+        fields, reqs, nr = pending
+        st = self.state
+        with self._wall("halo_transfer", sync=False):
+            self.comm.wait(reqs)
+        with (self.timer("halo_unpack") if overlapped else self._wall("halo_unpack")):
             for f in fields:
                 b = self.buf.get("r:" + f, getattr(st, f).dtype, nr)
                 b.to_device(nr)
@@ -367,15 +454,121 @@ class ParallelSolver(Solver):
         self._transfer(fields, self._send_sorted, self._scatter)
 
     def _refresh(self) -> None:
-        """Halo copies of the owners' current state (every field the passes may read)."""
-        st = self.state
-        self._transfer(tuple(f for f in st.FIELDS if f not in ("posd", "ghost")), self._send_sorted, self._scatter)
+        """Halo copies of what the step changed in the owners' state (REFRESH_FIELDS; the halo build sent the
+        rest)."""
+        self._transfer(REFRESH_FIELDS, self._send_sorted, self._scatter)
 
     def rates(self) -> None:
         if self._stale:  # the corrector evaluation: halos must carry the owners' half-step state
+            if self.halo_overlap and int(self.recv_counts.sum()):
+                self._overlapped_rates()
+                return
             self._refresh()
         super().rates()
         self._stale = True  # the serial step integrates after every evaluation
+
+    # ------------------------------------------------------------------------------------------ overlap
+    def _overlapped_rates(self) -> None:
+        """The corrector's evaluation with its halo refresh in flight (module docstring, "overlap")."""
+        band = self._band_gather()
+        pending = self._transfer_start(REFRESH_FIELDS, self._send_sorted)
+        super().rates()  # the whole rank on stale halos: exact outside the band
+        self._stale = True
+        arrays, hslot = band["arrays"], band["hslot"]
+
+        def deliver(f: str, src: wp.array, n: int) -> None:  # arrived halo values into the band's copy
+            wp.launch(scatter, n, inputs=[src, hslot], outputs=[arrays[f]], device=self.device)
+
+        self._transfer_finish(pending, deliver, overlapped=True)
+        self._band_rates(band)
+
+    def _band_widths(self) -> tuple[float, float]:
+        """(d_band, d_sub): depths into the slab, from its nearer face, of the band whose results a stale halo
+        value can reach and of the sub-problem that evaluates the band exactly.
+
+        Each neighbour pass carries a value 2h. The wall-velocity pass reads around the wall's mirror point, not
+        the wall: a mirror offset toward a face makes a deeper wall read stale halos (toward: the band grows by
+        the largest such shift among mirror points within 2h + skin of a face); one away from the faces makes a
+        wall near the sub-problem's inner edge read beyond it (away: the sub-problem grows by the largest such
+        shift among the walls the band depends on). Walls never move, so this is worked out once per set of
+        cuts (two small reductions); halos are in the band whatever their position."""
+        if self._widths is None:
+            st, n = self.state, self.state.n
+            h2, skin = 2.0 * self.scene.h, self.skin
+            k, wall = self._chain
+            toward = away = 0.0
+            if wall and n:
+                lo, hi = decomp.slab_extent(self.cuts, self.comm.rank, self.period, self.extent[0])
+                out = self.buf.scratch("mirror_reach", float, 2)
+
+                def reduce(zone: float) -> np.ndarray:
+                    out.zero_()
+                    wp.launch(mirror_reach, n, inputs=[st.posd, st.ghost, st.mirror, self.axis, lo, hi, h2 + skin,
+                                                       zone], outputs=[out], device=self.device)
+                    return out.numpy()[:2].astype(np.float64)
+
+                toward = float(reduce(0.0)[0])
+                away = float(reduce(k * h2 + toward + skin + (k - 1) * h2)[1])  # walls within 2(k-1)h of the band
+            d_band = k * h2 + toward + skin  # halos may have come `skin` into the slab since they were chosen
+            d_sub = d_band + k * h2 + away + skin
+            if wall:  # halo walls whose mirror points into the slab read up to 2h beyond it
+                d_sub = max(d_sub, self._mirror_global + h2 + 2.0 * skin)
+            self._widths = (d_band, d_sub)
+        return self._widths
+
+    def _band_gather(self) -> dict:
+        """Select the band (redone) and its sub-problem, and copy every per-particle field of the sub-problem
+        before the evaluation overwrites any."""
+        st, n = self.state, self.state.n
+        with self._wall("halo_band"):
+            d_band, d_sub = self._band_widths()
+            lo, hi = decomp.slab_extent(self.cuts, self.comm.rank, self.period, self.extent[0])
+            fb, fs = self.buf.scratch("band_fb", wp.int32, n), self.buf.scratch("band_fs", wp.int32, n)
+            sb, ss = self.buf.scratch("band_sb", wp.int32, n), self.buf.scratch("band_ss", wp.int32, n)
+            wp.launch(band_flags, n, inputs=[st.posd, st.ghost, self.axis, lo, hi, d_band, d_sub], outputs=[fb, fs],
+                      device=self.device)
+            wp.utils.array_scan(fb[:n], sb[:n], inclusive=False)
+            wp.utils.array_scan(fs[:n], ss[:n], inclusive=False)
+            tot = self.buf.scratch("band_tot", wp.int32, 2)
+            wp.launch(flag_total, 1, inputs=[fb, sb, n, 0], outputs=[tot], device=self.device)
+            wp.launch(flag_total, 1, inputs=[fs, ss, n, 1], outputs=[tot], device=self.device)
+            n_b, n_s = (int(v) for v in tot.numpy()[:2])
+            s_idx = self.buf.scratch("band_s_idx", wp.int32, n_s)
+            b_full = self.buf.scratch("band_b_full", wp.int32, n_b)
+            b_sub = self.buf.scratch("band_b_sub", wp.int32, n_b)
+            wp.launch(band_index, n, inputs=[fs, ss, fb, sb], outputs=[s_idx, b_full, b_sub], device=self.device)
+            nr = int(self.recv_counts.sum())
+            hslot = self.buf.scratch("band_hslot", wp.int32, nr)  # each arriving halo's slot in the sub-problem
+            wp.launch(gather, nr, inputs=[ss, self._halo_slot], outputs=[hslot], device=self.device)
+            arrays = {}
+            for k, v in vars(st).items():
+                if isinstance(v, wp.array) and v.shape[0] == st.capacity and k not in NOT_EVALUATED:
+                    a = arrays[k] = self.buf.scratch("band:" + k, v.dtype, n_s)
+                    wp.launch(gather, n_s, inputs=[v, s_idx], outputs=[a], device=self.device)
+        self.band_sum += n_b
+        self.band_sub_sum += n_s
+        self.band_windows += 1
+        return {"n_b": n_b, "n_s": n_s, "flag_s": fs, "scan_s": ss, "b_full": b_full, "b_sub": b_sub,
+                "hslot": hslot, "arrays": arrays}
+
+    def _band_rates(self, band: dict) -> None:
+        """The serial evaluation on the band's sub-problem; its results replace the stale ones."""
+        st = self.state
+        with self.timer("halo_band"):
+            starts = self.buf.scratch("band_starts", wp.int32, self.cells.ncells + 1)
+            wp.launch(band_starts, self.cells.ncells + 1, inputs=[self.cells.starts, band["scan_s"], band["flag_s"],
+                                                                  st.n], outputs=[starts], device=self.device)
+        view = BandState(st, band["n_s"], band["arrays"])
+        saved = self.state, self.cells, self.timer
+        self.state, self.cells, self.timer = view, SimpleNamespace(starts=starts), BandTimer(self.timer)
+        try:
+            Solver.rates(self)
+        finally:
+            self.state, self.cells, self.timer = saved
+        with self.timer("halo_band"):
+            for k in band["arrays"]:
+                wp.launch(scatter_pairs, band["n_b"], inputs=[getattr(view, k), band["b_sub"], band["b_full"]],
+                          outputs=[getattr(st, k)], device=self.device)
 
     def compute_dt(self, t_cap: float = math.inf) -> float:
         """The serial dt with halo accelerations (and viscosities) zeroed, then the MIN over ranks. Every limit
@@ -503,7 +696,7 @@ class ParallelSolver(Solver):
     # ------------------------------------------------------------------------------------ load balancing
     def _compute_time(self) -> float:
         self.timer.resolve()
-        return sum(self.timer.total.get(k, 0.0) for k in COMPUTE_PASSES)
+        return sum(v for k, v in self.timer.total.items() if k in COMPUTE_PASSES or k.startswith("band_"))
 
     def balance(self) -> dict:
         """Move the cuts so the measured load evens out. Load = particle count, or (balance_by = time) the
@@ -605,7 +798,8 @@ class ParallelSolver(Solver):
             "status": "running", "end_time": end,
             "decomposition": {"axis": AXES[self.axis], "init": self.cfg.init, "cuts_initial": self.cuts.tolist(),
                               "halo_width": self.width, "halo_mode": self.halo_mode,
-                              "halo_depth": self.halo_depth, "balance_every": self.cfg.balance_every,
+                              "halo_depth": self.halo_depth, "halo_overlap": self.overlap_note,
+                              "balance_every": self.cfg.balance_every,
                               "balance_by": self.cfg.balance_by, "particles_per_rank_initial": counts0,
                               "imbalance_initial": self.initial_imbalance}})
         self.info = info
@@ -692,7 +886,10 @@ class ParallelSolver(Solver):
         final_diag = self.diagnostics() if diag is None else None
         per_rank = comm.allgather_obj({"time_per_pass": dict(self.timer.total), "mpi_wait_s": comm.wait_time,
                                        "n_own": int(self.state.n), "overlap": dict(self.overlap),
-                                       "mean_halo": self.halo_sum / max(self.halo_builds, 1)})
+                                       "mean_halo": self.halo_sum / max(self.halo_builds, 1),
+                                       "mean_band": self.band_sum / max(self.band_windows, 1),
+                                       "mean_band_subproblem": self.band_sub_sum / max(self.band_windows, 1),
+                                       "band_widths": None if not self.halo_overlap else self._widths})
         passes = sorted({k for r in per_rank for k in r["time_per_pass"]})
         tmax = {k: max(r["time_per_pass"].get(k, 0.0) for r in per_rank) for k in passes}
         counts1 = [r["n_own"] for r in per_rank]

@@ -3,11 +3,18 @@
 dx = 8e-5 m (~350 drop particles; 2e-5 m is the paper's), plate narrowed to +-3 mm for speed, run to 370 us
 after impact. Metrics (workflows/bench/droplet.py, `droplet_metrics`) are averaged over 13 states from 190 to
 370 us after impact: single states ring with the acoustic waves. Measured (CPU, Warp 1.19), with / without:
-  free-surface fraction (outer surface + void rims)  0.284 / 0.335  (ratio 0.85)
-  nearest-neighbour minimum (clumping), in dx        0.485 / 0.418
-  pressure noise  std(p - <p>) / (rho0 V^2)          0.087 / 0.121  (ratio 0.72)
-  pressure asymmetry about the axis / (rho0 V^2)     0.186 / 0.272  (ratio 0.68)
-  lowest liquid above the plate surface, in dx       0.65 / 0.77 (minimum over the states)
+  free-surface fraction (outer surface + void rims)  0.338 / 0.335
+  nearest-neighbour maximum (voids), interior, in dx 0.82 / 0.79
+  nearest-neighbour minimum (clumping), in dx        0.487 / 0.418 (ratio 1.16)
+  pressure noise  std(p - <p>) / (rho0 V^2)          0.116 / 0.121 (ratio 0.96)
+  pressure asymmetry about the axis / (rho0 V^2)     0.238 / 0.273 (ratio 0.87)
+  lowest liquid above the plate surface, in dx       0.71 / 0.77 (minimum over the states)
+  loose liquid (nearest neighbour beyond h)          0 / 0 in every state; lamella tips at |x| <= 2.76 / 2.89 mm
+At this resolution neither run forms voids (no interior nearest neighbour beyond 0.82 dx): the bound below
+says so; the clumping and pressure gains are what shifting adds here. Before the liquid's free-surface row was
+exempted from shifting (effects/shifting.py), the shifted run looked better on the pressure metrics (noise
+0.087, asymmetry 0.186, free-surface fraction 0.284) while it sprayed its lamella: 16 loose liquid particles at
+370 us, tips thrown to |x| = 3.56 mm, past the plate's end; test_shifting_keeps_the_lamella_together catches it.
 The bounds below leave margin on each."""
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ _spec.loader.exec_module(bench)
 DX = 8e-5
 HALF_PLATE = 3e-3
 TIMES = np.linspace(190e-6, 370e-6, 13)  # after impact
-KEYS = ("free_surface_fraction", "nn_min", "pressure_noise", "pressure_asymmetry")
+KEYS = ("free_surface_fraction", "nn_min", "nn_max", "pressure_noise", "pressure_asymmetry")
 
 
 def coarse(shifting: bool):
@@ -56,6 +63,8 @@ def runs() -> dict[bool, dict]:
             ms.append(bench.droplet_metrics(s.state.host(), sc, s.model.table))
         out[on] = {"mean": {k: float(np.mean([m[k] for m in ms])) for k in KEYS},
                    "min_y": min(m["min_y_liquid_over_dx"] for m in ms),
+                   "n_loose": max(m["n_loose"] for m in ms), "n_ejected": max(m["n_ejected"] for m in ms),
+                   "half_width": max(m["half_width"] for m in ms),
                    "finite": all(m["all_finite"] for m in ms), "n": s.state.n, "n0": s.particles.n,
                    "stats": s.shifter.pop_stats() if s.shifter else None, "time": s.time - t_i}
     return out
@@ -94,14 +103,23 @@ def test_no_liquid_crosses_the_plate(runs):
         assert r["min_y"] > 0.25
 
 
-def test_shifting_reduces_voids_and_clumping(runs):
+def test_shifting_keeps_the_lamella_together(runs):
+    """Issue 4: free-surface particles are not ejected. In every sampled state no liquid particle has its nearest
+    neighbour beyond 2h, nor beyond h, and the lamella stays on the plate (|x| < 3 mm)."""
+    for r in runs.values():
+        assert r["n_ejected"] == 0 and r["n_loose"] == 0
+        assert r["half_width"] < HALF_PLATE
+    assert runs[True]["half_width"] < runs[False]["half_width"] + 2 * DX  # shifting does not spread the sheet
+
+
+def test_shifting_no_voids_and_less_clumping(runs):
     w, wo = runs[True]["mean"], runs[False]["mean"]
-    assert w["free_surface_fraction"] < 0.32
-    assert w["free_surface_fraction"] < 0.93 * wo["free_surface_fraction"]
-    assert w["nn_min"] > 0.42 and w["nn_min"] > 1.05 * wo["nn_min"]
+    assert w["nn_max"] < 1.0  # no void: no interior particle without a neighbour within dx
+    assert w["free_surface_fraction"] < 0.36 and w["free_surface_fraction"] < 1.05 * wo["free_surface_fraction"]
+    assert w["nn_min"] > 0.45 and w["nn_min"] > 1.1 * wo["nn_min"]
 
 
 def test_shifting_gives_a_smoother_more_symmetric_pressure(runs):
     w, wo = runs[True]["mean"], runs[False]["mean"]
-    assert w["pressure_noise"] < 0.9 * wo["pressure_noise"]
-    assert w["pressure_asymmetry"] < 0.85 * wo["pressure_asymmetry"]
+    assert w["pressure_noise"] < wo["pressure_noise"]
+    assert w["pressure_asymmetry"] < 0.93 * wo["pressure_asymmetry"]

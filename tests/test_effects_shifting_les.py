@@ -1,6 +1,6 @@
 """Smagorinsky eddy viscosity (eq. 3.14), particle shifting (eqs. 3.18-3.19) and free-surface detection: Warp
 functions against float64 numpy references and lattice properties (uniform lattice: no shift; perturbed lattice:
-one shift evens it out; flat free surface: top row flagged, normal shift removed in the band)."""
+one shift evens it out; flat free surface: top row flagged and not shifted, normal shift removed in the band)."""
 
 import numpy as np
 import pytest
@@ -65,16 +65,16 @@ def _k_shift(x: wp.array(dtype=wp.vec3), vol: wp.array(dtype=float), grad_c: wp.
     nrm = free_surface.surface_normal(g_avg)
     normal[i] = nrm
     d = shifting.shift_coef(a, h, u[i], dt)
-    dr[i] = shifting.cap_shift(shifting.shift_vector(grad_c[i], nrm, band, d), max_len)
+    dr[i] = shifting.cap_shift(shifting.shift_vector(grad_c[i], nrm, band, fs[i], d), max_len)
 
 
 @wp.kernel
-def _k_vec(g: wp.array(dtype=wp.vec3), nrm: wp.array(dtype=wp.vec3), near: wp.array(dtype=float), d: float,
-           max_len: float, n_out: wp.array(dtype=wp.vec3), dr: wp.array(dtype=wp.vec3),
-           capped: wp.array(dtype=wp.vec3)):
+def _k_vec(g: wp.array(dtype=wp.vec3), nrm: wp.array(dtype=wp.vec3), near: wp.array(dtype=float),
+           surf: wp.array(dtype=float), d: float, max_len: float, n_out: wp.array(dtype=wp.vec3),
+           dr: wp.array(dtype=wp.vec3), capped: wp.array(dtype=wp.vec3)):
     i = wp.tid()
     n_out[i] = free_surface.surface_normal(g[i])
-    dr[i] = shifting.shift_vector(g[i], nrm[i], near[i], d)
+    dr[i] = shifting.shift_vector(g[i], nrm[i], near[i], surf[i], d)
     capped[i] = shifting.cap_shift(g[i], max_len)
 
 
@@ -182,14 +182,17 @@ def test_shift_helpers_hand_values():
     assert free_surface.free_surface_threshold(2) == 1.5 and free_surface.free_surface_threshold(3) == 2.4
     g = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0], [1e-4, 0.0, 0.0], [0.0, -2.0, 0.0], [1.0, 2.0, 2.0]])
     nrm = np.array([[0.0, 1.0, 0.0]] * 5)
-    near = np.array([0.0, 1.0, 1.0, 1.0, 0.0])
+    near = np.array([0.0, 1.0, 1.0, 1.0, 1.0])
+    surf = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
     outs = [wp.zeros(5, dtype=wp.vec3, device=DEV) for _ in range(3)]
-    wp.launch(_k_vec, 5, inputs=[arr(g, wp.vec3), arr(nrm, wp.vec3), arr(near), 0.5, 1.0], outputs=outs, device=DEV)
+    wp.launch(_k_vec, 5, inputs=[arr(g, wp.vec3), arr(nrm, wp.vec3), arr(near), arr(surf), 0.5, 1.0], outputs=outs,
+              device=DEV)
     n_out, dr, capped = (o.numpy().astype(np.float64) for o in outs)
     assert np.allclose(n_out[0], [-0.6, -0.8, 0.0], rtol=1e-6) and np.all(n_out[1] == 0.0)  # no NaN at grad C = 0
     assert np.allclose(n_out, free_surface.surface_normal_np(g), rtol=1e-6, atol=1e-7)
-    assert np.allclose(dr, shifting.shift_vector_np(g, nrm, near, 0.5), rtol=1e-6, atol=1e-12)
+    assert np.allclose(dr, shifting.shift_vector_np(g, nrm, near, surf, 0.5), rtol=1e-6, atol=1e-12)
     assert np.allclose(dr[0], [-1.5, -2.0, 0.0]) and np.allclose(dr[3], 0.0)  # normal part removed in the band
+    assert np.all(dr[4] == 0.0) and not np.allclose(dr[2], 0.0)  # free-surface row: none; band: tangential
     assert np.allclose(capped[0], [0.6, 0.8, 0.0], rtol=1e-6) and np.allclose(capped[2], g[2])  # cap 1.0
     assert np.allclose(capped, shifting.cap_shift_np(g, 1.0), rtol=1e-6)
     assert shifting.shift_coef_np(2.0, 0.015, np.array([3.0, 4.0, 0.0]), 1e-4) == pytest.approx(1.5e-5)
@@ -250,10 +253,10 @@ def test_shift_cap_limits_large_coefficients():
     vol = np.full(len(x), DX**2)
     u = np.tile([50.0, 0.0, 0.0], (len(x), 1))
     cap = shifting.MAX_SHIFT_FRAC * DX
-    gc, _, _, near, nrm, dr = run_shift(x, vol, u, h, dim, shifting.SHIFT_A, 0.1 * h, max_len=cap)
+    gc, _, fs, near, nrm, dr = run_shift(x, vol, u, h, dim, shifting.SHIFT_A, 0.1 * h, max_len=cap)
     length = np.linalg.norm(dr, axis=1)
     assert length.max() == pytest.approx(cap, rel=1e-5) and np.all(length <= cap * (1 + 1e-6))
-    raw = shifting.shift_vector_np(gc, nrm, near, shifting.shift_coef_np(2.0, h, u, 0.1 * h))
+    raw = shifting.shift_vector_np(gc, nrm, near, fs, shifting.shift_coef_np(2.0, h, u, 0.1 * h))
     ref = shifting.cap_shift_np(raw, cap)
     assert np.allclose(dr, ref, rtol=1e-4, atol=1e-5 * cap)
     hit = np.linalg.norm(raw, axis=1) > 1.01 * cap
@@ -285,6 +288,7 @@ def test_flat_free_surface(dim):
         assert np.all(nrm[zone & top_row][:, dim - 1] > 0.95)  # outward, upward
         d = shifting.shift_coef_np(2.0, h, u, 0.1 * h)
         raw = -d[:, None] * gc  # before the normal part is removed
+        assert np.all(dr[top_row] == 0.0)  # the free-surface row itself is not shifted
         dn = np.abs(np.sum(dr[band] * nrm[band], axis=1))
         len_raw, len_dr = np.linalg.norm(raw[band], axis=1), np.linalg.norm(dr[band], axis=1)
         assert np.all(dn <= 1e-6 * len_dr) and np.all(dn <= 1e-6 * len_raw)
@@ -293,8 +297,7 @@ def test_flat_free_surface(dim):
         if jitter == 0.0:
             # without the correction the surface row would be pushed out of the fluid
             assert np.all(np.sum(raw[zone & top_row] * nrm[zone & top_row], axis=1) > 0.01 * DX)
-            assert np.all(np.linalg.norm(dr[zone & top_row], axis=1) < 1e-5 * DX)
         else:
             assert np.linalg.norm(dr[free], axis=1).min() > 0  # interior particles still shift freely
-            tang = np.linalg.norm(dr[band], axis=1)
-            assert np.median(tang) > 1e-4 * DX  # the band keeps its tangential (s, b) shift
+            tang = np.linalg.norm(dr[band & ~top_row], axis=1)
+            assert np.median(tang) > 1e-4 * DX  # the band below the surface row keeps its tangential (s, b) shift

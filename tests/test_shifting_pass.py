@@ -129,8 +129,9 @@ def test_no_shift_in_a_perfect_lattice_in_uniform_motion():
 
 
 def test_flat_free_surface_keeps_tangential_and_drops_normal_shift():
-    """Free top surface of a liquid (x-jittered rows: the surface stays flat at y = 12 dx). In the band the
-    shift loses its normal (y) part: the free-surface row would otherwise move up by -D' dC/dy."""
+    """Free top surface of a liquid (x-jittered rows: the surface stays flat at y = 12 dx). The free-surface row
+    is not shifted (it would otherwise move up by -D' dC/dy); the band below it keeps the tangential (x) part of
+    its shift and loses most of the normal (y) part."""
     sc = scene([{"x": (0, NX), "y": (0, 12)}], [(0, 20, ["y-"])], 20)
     table = build_table(sc)
     p = build_particles(sc, table)
@@ -146,15 +147,44 @@ def test_flat_free_surface_keeps_tangential_and_drops_normal_shift():
     vol = np.tile(table.mass[ph] / before["density"], 3)
     gc = shn.grad_c_np(np.c_[tiles, np.zeros(len(tiles))], vol, H, 2)[len(x):2 * len(x), :2]
     raw = -shn.shift_coef_np(2.0, H, before["velocity"], dt)[:, None] * gc
-    assert raw[top, 1].min() > 0.01 * DX  # untreated, the surface row would leave the liquid
-    assert np.abs(d[top, 1]).max() < 0.02 * raw[top, 1].min()
-    # tangential part kept: the top row's x shifts follow the raw ones (measured: correlation 0.89, mean
-    # magnitude 0.53 of raw; the averaged normal tilts a few degrees with the jitter and takes some of it)
-    assert np.corrcoef(d[top, 0], raw[top, 0])[0, 1] > 0.8
-    assert 0.3 < np.abs(d[top, 0]).mean() / np.abs(raw[top, 0]).mean() < 1.2
+    assert top.sum() == NX and raw[top, 1].min() > 0.01 * DX  # untreated, the surface row would leave the liquid
+    assert np.all(d[top] == 0.0)
+    # the band row below: tangential part kept, its x shifts follow the raw ones (measured: correlation 0.99, mean
+    # magnitude 0.87 of raw), normal part mostly removed (measured: mean |dy| 0.06 of the raw dy; the averaged
+    # normal tilts with the jitter)
+    below = (ph == 0) & (np.abs(x[:, 1] - 10.5 * DX) < 0.3 * DX)
+    assert below.sum() == NX and raw[below, 1].min() > 0.002 * DX
+    assert np.corrcoef(d[below, 0], raw[below, 0])[0, 1] > 0.9
+    assert 0.5 < np.abs(d[below, 0]).mean() / np.abs(raw[below, 0]).mean() < 1.2
+    assert np.abs(d[below, 1]).mean() < 0.25 * raw[below, 1].mean()
     # below the band (rows 0-8: no free-surface particle within 2h) the shift is the raw one
     deep = (ph == 0) & (x[:, 1] < 8.9 * DX)
     assert np.abs(d[deep] - raw[deep]).max() < 1e-4 * np.abs(raw[deep]).max()
+
+
+def test_repeated_shifting_does_not_spread_a_liquid_block():
+    """A jittered 12 x 8 liquid block on a wall, free on three sides, uniform velocity U: 300 shifts (no flow).
+    Shifting rearranges the liquid inside its surface; it must not carry surface particles out of it. Measured
+    before the free-surface row was exempted (tangential shift on it): the block grew by 0.22-0.24 dx at each
+    side and 0.17 dx on top, two particles came loose (nearest neighbour 1.47 dx), the same drift that broke
+    up dambreak2d's surge front. Now: no growth, nearest neighbours <= 1.03 dx, the interior still shifted."""
+    sc = scene([{"x": (6, 18), "y": (0, 8)}], [(0, 20, ["y-"])], 20)
+    s = solver(sc, jitter=0.1, seed=1)
+    h0 = s.state.host()
+    liq0 = h0["phase"] == 0
+    order0 = np.argsort(h0["id"])
+    x0 = h0["position"][order0]
+    for _ in range(300):
+        shift_once(s)
+    h = s.state.host()
+    liq = h["phase"] == 0
+    x = h["position"][np.argsort(h["id"])]
+    lq = liq0[order0]
+    lo0, hi0 = x0[lq].min(axis=0), x0[lq].max(axis=0)
+    lo, hi = x[lq].min(axis=0), x[lq].max(axis=0)
+    assert np.all(lo > lo0 - 0.02 * DX) and np.all(hi < hi0 + 0.02 * DX), ((lo0 - lo) / DX, (hi - hi0) / DX)
+    assert nn_distance(h["position"], NX * DX)[liq].max() < 1.2 * DX
+    assert np.linalg.norm(x[lq] - x0[lq], axis=1).max() > 0.05 * DX  # the interior was shifted
 
 
 def test_sediment_at_a_free_surface_shifts_freely():
@@ -177,7 +207,7 @@ def test_sediment_at_a_free_surface_shifts_freely():
 
 def test_walls_and_unyielded_sediment_never_move():
     """Everything jittered and moving at U; half the sediment flagged unyielded: walls and unyielded sediment
-    keep their float64 positions bit for bit; liquid and yielded sediment move."""
+    keep their float64 positions bit for bit; liquid (below its free-surface row) and yielded sediment move."""
     sc = scene([{"x": (0, NX), "y": (0, 6), "phase": "sand"}, {"x": (0, NX), "y": (6, 12)}],
                [(0, 16, ["y-"])], 16, sediment=True)
     s = solver(sc, jitter=0.2, jitter_walls=True)
@@ -199,7 +229,8 @@ def test_walls_and_unyielded_sediment_never_move():
     assert not moved[wall].any()
     assert not moved[unyielded].any()
     assert moved[(ph == 1) & ~unyielded].mean() > 0.95
-    assert moved[ph == 0].mean() > 0.95
+    below_top = (ph == 0) & (x0[:, 1] < 10.9 * DX)  # the top row (y = 11.5 dx) is free surface
+    assert moved[below_top].mean() > 0.95
 
 
 def test_counts_mass_density_and_velocity_conserved():
@@ -233,7 +264,8 @@ def test_counts_mass_density_and_velocity_conserved():
 
 def reference_shift(b: dict, table, dt: float, dim: int) -> np.ndarray:
     """Float64 delta r from the effects' numpy functions: grad C and div r over all particles, free-surface flags
-    and the averaged normal over non-wall particles, band within 2h, D' of eq. 3.19, cap; walls 0."""
+    and the averaged normal over non-wall particles, band within 2h, D' of eq. 3.19, cap; walls and the liquid's
+    free-surface row 0."""
     n = len(b["id"])
     x = np.c_[b["position"], np.zeros((n, 3 - dim))]
     u = np.c_[b["velocity"], np.zeros((n, 3 - dim))]
@@ -245,7 +277,7 @@ def reference_shift(b: dict, table, dt: float, dim: int) -> np.ndarray:
     g_avg = np.zeros_like(gc)
     g_avg[~wall] = fsn.smoothed_grad_c_np(x[~wall], vol[~wall], gc[~wall], H, dim)
     band = fsn.near_surface_np(x, fs, 2 * H) * (ph == 0)
-    ref = shn.cap_shift_np(shn.shift_vector_np(gc, fsn.surface_normal_np(g_avg), band,
+    ref = shn.cap_shift_np(shn.shift_vector_np(gc, fsn.surface_normal_np(g_avg), band, fs * (ph == 0),
                                                shn.shift_coef_np(2.0, H, u, dt)), shn.MAX_SHIFT_FRAC * DX)
     ref[wall] = 0.0
     assert fs.sum() > 10 and band.sum() > fs.sum()

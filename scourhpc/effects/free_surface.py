@@ -10,7 +10,8 @@ shifting.grad_c_pair, i included), pointing out of the fluid. The kernel average
 the particle's own grad C is parallel to its own shift -D' grad C, so eq. 3.18's s and b components would vanish
 identically and every band particle would stop; averaged, only the part of the shift along the mean surface
 normal is removed. The near-surface band whose shift loses its normal part is the set of particles with a
-free-surface particle within the kernel support 2h (our reading of Lind's "close to the free surface"). Both
+free-surface particle within the kernel support 2h (our reading of Lind's "close to the free surface"); the
+free-surface particles themselves are not shifted at all (shifting.py says why). Both
 come from one second neighbour pass after grad C and div r: near_i = max_j is_free_surface_j and
 <grad C>_i += normal_pair(V_j, W_ij, grad C_j) (see near_surface_np, smoothed_grad_c_np).
 """

@@ -8,12 +8,13 @@ hundredths of h since the sort; a pair that crossed a cell edge near the 2h edge
          (free_surface.py: div r < 1.5 in 2-D, 2.4 in 3-D) for non-wall particles.
   pass 2 (shift): band flag (a free-surface particle within 2h) and the kernel-averaged normal over non-wall
          neighbours (pass 1 gives walls no grad C: theirs is cut at the wall's back face and means nothing), then
-         delta r = cap(-D' grad C, projected on the surface plane in the band), D' = A h |u| dt (eq. 3.19).
-         Only liquid and yielded sediment move; the free-surface treatment is for the liquid only (section 3.3.3:
-         "only applied to the liquid phase"); walls and unyielded sediment get delta r = 0.
+         delta r = cap(-D' grad C, projected on the surface plane in the band), D' = A h |u| dt (eq. 3.19), and
+         delta r = 0 for the free-surface particles themselves (effects/shifting.py says why).
+         Only liquid and yielded sediment move; the free-surface treatment (band and surface row) is for the liquid
+         only (section 3.3.3: "only applied to the liquid phase"); walls and unyielded sediment get delta r = 0.
   pass 3 (apply): posd += delta r (float64 master copy), pos.xyz = posd - origin (float32), x wrapped into the
          period as integrate.store does; rho (pos.w) and vel are left as they are, and particles with
-         delta r = 0 (walls, unyielded sediment) are not written at all.
+         delta r = 0 (walls, unyielded sediment, the liquid's free-surface row) are not written at all.
 
 Statistics (free-surface fraction of the liquid, largest shift) are device reductions; the host reads them only
 in `stats()` / `pop_stats()`, so a step costs no extra host sync.
@@ -150,11 +151,13 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
                             band, g_avg = band_pair(j, xi, pos, phase, jtab, grad_c, fs, sim, grid, band, g_avg)
-        if kind != 0:
-            band = 0.0  # section 3.3.3: the free-surface treatment is for the liquid phase only
+        surf = fs[i]
+        if kind != 0:  # section 3.3.3: the free-surface treatment is for the liquid phase only
+            band = 0.0
+            surf = 0.0
         v4 = vel[i]
         d = shift_coef(a, sim.h, wp.vec3(v4[0], v4[1], v4[2]), dt)  # eq. 3.19
-        dr = cap_shift(shift_vector(grad_c[i], fsurf.surface_normal(g_avg), band, d), max_len)
+        dr = cap_shift(shift_vector(grad_c[i], fsurf.surface_normal(g_avg), band, surf, d), max_len)
         if wp.static(not DIM3):
             dr = wp.vec3(dr[0], dr[1], 0.0)
         dr_out[i] = dr
@@ -166,7 +169,7 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
         i = wp.tid()
         d = dr[i]
         if d[0] == 0.0 and d[1] == 0.0 and d[2] == 0.0:
-            return  # walls, unyielded sediment: not even re-rounded through origin
+            return  # walls, unyielded sediment, free-surface liquid: not even re-rounded through origin
         x = posd[i] + wp.vec3d(d)
         rel = x - origin
         if wp.static(PER):

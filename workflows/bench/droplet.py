@@ -102,6 +102,8 @@ def droplet_metrics(fields: dict, scene, table) -> dict[str, float]:
     pressure_asymmetry: mean over liquid of |p_i - p(-x_i, y_i)| (the Shepard-interpolated pressure at the
     mirror point about the axis x = 0), in units of rho0 V^2.
     min_y_liquid_over_dx: lowest liquid position above the plate top (y = 0), in dx (< 0: crossed into the plate).
+    n_loose, n_ejected: liquid particles whose nearest neighbour (any kind) is farther than h, or at least 2h
+    (issue 4's ejection count); half_width: largest |x| of the liquid (the lamella tips), m.
     """
     dx, h, dim = scene.dx, scene.h, scene.dim
     x = np.asarray(fields["position"], np.float64)
@@ -141,6 +143,8 @@ def droplet_metrics(fields: dict, scene, table) -> dict[str, float]:
             "frac_nn_below_0.7": float(np.mean(nn_int < 0.7)) if len(nn_int) else float("nan"),
             "pressure_noise": noise, "pressure_asymmetry": float(asym), "p_ref": p_ref,
             "p_max": float(p[liq].max()), "p_min": float(p[liq].min()), "min_y_liquid_over_dx": ymin,
+            "n_loose": int(np.sum(nn[liq] > h)), "n_ejected": int(np.sum(nn[liq] >= 2.0 * h)),
+            "half_width": float(np.abs(x[liq, 0]).max()),
             "all_finite": bool(np.all(np.isfinite(x)) and np.all(np.isfinite(p)) and np.all(np.isfinite(rho))
                                and np.all(np.isfinite(fields["velocity"])))}
 

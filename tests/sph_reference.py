@@ -35,13 +35,7 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
     if laminar:
         mob = t.mobile[phase]
         wall = mob < 0.5
-        # walls: mirror ghosts 2 u_w - u~(x + mirror), u~ the Shepard average of the fluid at the mirror point
-        xm = x + (mirror if mirror is not None else 0.0)
-        dm = np.linalg.norm(xm[:, None, :] - x[None, :, :], axis=2)
-        Wm = np.where(dm < 2 * h, kernel.w_np(dm, h, dim), 0.0) * (mob * V)[None, :]
-        den = Wm.sum(axis=1)
-        ut = np.where(den[:, None] > 0, Wm @ u / np.where(den > 0, den, 1)[:, None], 0.0)
-        uv = np.where(wall[:, None], 2 * u - ut, u)
+        uv = wall_ghost(x, u, rho, phase, t, h, dim, mirror)
         uvij = uv[:, None, :] - uv[None, :, :]
         G = np.einsum("j,ija,ijb->iab", V, -uvij, gw)
         e = 0.5 * (G + np.swapaxes(G, 1, 2)) - np.trace(G, axis1=1, axis2=2)[:, None, None] / 3 * np.eye(3)
@@ -65,6 +59,30 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
         acc += -np.einsum("j,ij,ijk->ik", m, pi, gw)
     acc += np.asarray(gravity)
     return acc, drho
+
+
+def wall_ghost(x, u, rho, phase, t, h, dim, mirror=None):
+    """Velocity the viscous terms see: u for fluid; for walls the mirror ghost 2 u_w - u~(x + mirror), u~ the value
+    at the mirror point of the weighted (V_j W_j) least-squares linear fit of the fluid velocities, with a ridge
+    1e-4 h^2 sum(w) on the slopes, clamped into the range of the fitted velocities."""
+    mob = t.mobile[phase]
+    wall = mob < 0.5
+    V = t.mass[phase] / rho
+    xm = x + (mirror if mirror is not None else 0.0)
+    dm = np.linalg.norm(xm[:, None, :] - x[None, :, :], axis=2)
+    Wm = np.where(dm < 2 * h, kernel.w_np(dm, h, dim), 0.0) * (mob * V)[None, :]
+    ut = np.zeros_like(u)
+    for i in np.nonzero(wall & (Wm.sum(axis=1) > 0))[0]:
+        js = np.nonzero(Wm[i] > 0)[0]
+        w = Wm[i, js]
+        basis = np.c_[np.ones(len(js)), (x[js] - xm[i]) / h]
+        nd = basis.shape[1] - 1
+        ridge = np.c_[np.zeros((nd, 1)), np.sqrt(1e-4 * w.sum()) * np.eye(nd)]
+        a = np.r_[np.sqrt(w)[:, None] * basis, ridge]
+        rhs = np.r_[np.sqrt(w)[:, None] * u[js], np.zeros((nd, u.shape[1]))]
+        coef = np.linalg.lstsq(a, rhs, rcond=None)[0]
+        ut[i] = np.clip(coef[0], u[js].min(axis=0), u[js].max(axis=0))
+    return np.where(wall[:, None], 2 * u - ut, u)
 
 
 def step(x, u, rho, phase, t, h, dim, delta, gravity, dt, **kw):

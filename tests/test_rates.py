@@ -132,3 +132,45 @@ def test_les_viscosity_in_the_stress_pass():
     mu, cs_dx2 = 0.5, (0.12 * 0.01) ** 2
     assert np.allclose(out[False], mu, rtol=1e-6)
     assert np.allclose(out[True], mu + 1000.0 * cs_dx2 * gamma, rtol=2e-3)
+
+
+def _wall_ghosts(scene, parts):
+    """(solver's uvisc, reference ghost velocities) in id order, after one rates evaluation of `parts`."""
+    s = Solver(scene, "cpu", particles=parts)
+    s.neighbours()
+    s.rates()
+    n = s.state.n
+    order = np.argsort(s.state.id.numpy()[:n])
+    uv = s.state.uvisc.numpy()[:n][order, :2]
+    ref_uv = ref.wall_ghost(_to3(parts.position), _to3(parts.velocity), parts.density, parts.phase, s.model.table,
+                            scene.h, 2, _to3(parts.mirror))
+    return uv, ref_uv, parts.phase == s.model.table.wall_index
+
+
+def test_wall_ghost_velocity_matches_reference():
+    """The mirror-ghost velocities of the walls (linear least-squares fit at the mirror point) against the
+    float64 reference, on a perturbed state (random fluid velocities and positions)."""
+    scene = _box_scene()
+    parts = _perturbed(Solver(scene, "cpu"))
+    uv, ref_uv, wall = _wall_ghosts(scene, parts)
+    assert np.abs(ref_uv[wall]).max() > 0.1  # the walls see the fluid
+    assert np.max(np.abs(uv[wall] - ref_uv[wall, :2])) < 1e-4 * np.abs(ref_uv[wall]).max()
+
+
+def test_wall_ghost_is_exact_for_a_linear_shear():
+    """In the shear u = (g y, 0) every wall ghost is 2 u_w - u(x_mirror) = -g y_mirror: the fit is exact for a
+    linear field even where the mirror point sits at the edge of the fluid (the Shepard average it replaced
+    read ~0.36 dx too far into the fluid there)."""
+    scene = _box_scene(**{"scene.gravity": "[0.0, 0.0]"})
+    p = Solver(scene, "cpu").particles
+    gamma = 10.0
+    u = np.zeros_like(p.velocity)
+    fluid = p.phase == 0
+    u[fluid, 0] = gamma * p.position[fluid, 1]
+    uv, _, wall = _wall_ghosts(scene, Particles(p.position, u, np.full(p.n, 1000.0), p.phase, p.id, p.mirror))
+    xm = p.position + p.mirror
+    # walls beside a fluid region (not above its free surface at y = 0.1, where there is no fluid to fit)
+    seen = wall & (xm[:, 1] < 0.1 - scene.h * 2)
+    assert seen.sum() > 50
+    assert np.max(np.abs(uv[seen, 0] + gamma * xm[seen, 1])) < 1e-3 * gamma * scene.dx
+    assert np.max(np.abs(uv[seen, 1])) < 1e-6

@@ -17,8 +17,11 @@ def _bingham(y, G=200.0, mu=1.0, tau0=0.6, H=0.01):
 
 @pytest.mark.slow
 def test_poiseuille_bingham_profile(tmp_path):
-    """Coarse CI resolution H/6, t = 0.3 s. Measured on the dev VM: L2 = 5.2 % and plug at 0.957 u_p at H/6
-    (0.3 s); 3.7 % and 0.99 u_p at H/8 (0.5 s). The issue asks 3 % at the CI resolution: not yet met."""
+    """Coarse CI resolution H/6, t = 0.3 s (issue 3: within 3 % L2 of Bingham). Measured on the dev VM with the
+    linear-fit mirror ghosts of the walls (kernels/interactions.py wall_velocity): L2 = 2.3 %, plug 1.026 u_p at
+    0.3 s; steady (0.5-1.2 s) 2.5-2.6 %, plug 1.028 u_p (the Shepard ghosts gave 5.2 %, plug 0.97). Most of what is
+    left is the model, not the discretisation: eq. 3.35 with m = 30 s (exp(-m sqrt(II_D)), i.e. Papanastasiou
+    m = 15 s per shear rate) has an exact steady profile 2.3 % (L2) from Bingham, plug 4 % faster."""
     scene = load_scene("poiseuille_bingham2d", [f"scene.dx={0.01 / 6}", "scene.end_time=0.3"])
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
@@ -28,9 +31,9 @@ def test_poiseuille_bingham_profile(tmp_path):
     y, u = h["position"][fl, 1], h["velocity"][fl, 0]
     ua = _bingham(y)
     l2 = np.sqrt(np.mean((u - ua) ** 2)) / np.sqrt(np.mean(ua**2))
-    assert l2 < 0.06, l2
+    assert l2 < 0.03, l2
     plug = np.abs(y) < 0.002
-    assert abs(u[plug].mean() / 4.9e-3 - 1) < 0.06
+    assert abs(u[plug].mean() / 4.9e-3 - 1) < 0.04
     assert np.all(np.abs(h["velocity"][fl, 1]) < 0.05 * 4.9e-3)  # no cross-channel drift
 
 

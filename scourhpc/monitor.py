@@ -28,7 +28,7 @@ class Unstable(RuntimeError):
 
 
 GOOD_FIELDS = ("posd", "pos", "vel", "phase", "id", "yielded", "mirror")
-REDUCE_OPS = ("sum", "max", "sum", "max", "sum", "sum")  # how each output of the `diagnostics` kernel combines
+REDUCE_OPS = ("sum", "max", "sum", "max", "sum", "sum", "sum")  # how each output of the `diagnostics` kernel combines
 WORST = 10  # particles named in a diagnostic
 
 
@@ -60,7 +60,7 @@ class Monitor:
         self.solver = solver
         sc = solver.scene
         self.cfg = sc.stability
-        self.out = wp.zeros(6, dtype=wp.float64, device=solver.device)
+        self.out = wp.zeros(len(REDUCE_OPS), dtype=wp.float64, device=solver.device)
         d = sc.dim
         lo = list(sc.domain_min) + [-1.0] * (3 - d)
         hi = list(sc.domain_max) + [1.0] * (3 - d)
@@ -105,9 +105,10 @@ class Monitor:
         wp.launch(diagnostics, nt, inputs=[st.vel, st.pos, st.posd, st.phase, m.rows, m.sim.gravity,
                                            wp.vec3d(*self.lo), wp.vec3d(*self.hi), st.n, nt],
                   outputs=[self.out], device=s.device)
-        ke, u2, bad, dev, pe, outside = (float(v) for v in self._combine(self.out.numpy().astype(np.float64)))
+        ke, u2, bad, dev, pe, outside, ei = (float(v) for v in self._combine(self.out.numpy().astype(np.float64)))
         return {"kinetic_energy": ke, "max_speed": math.sqrt(max(u2, 0.0)), "non_finite": int(bad),
-                "max_density_deviation": dev, "potential_energy": pe, "outside": int(outside)}
+                "max_density_deviation": dev, "potential_energy": pe, "outside": int(outside),
+                "internal_energy": ei}
 
     # --------------------------------------------------------------------------------------------- checks
     def check(self, final: bool = False) -> dict[str, float]:
@@ -129,12 +130,12 @@ class Monitor:
                 return (np.abs(h["density"] / r0 - 1) > self.cfg.density_band) & (t.mobile[h["phase"]] > 0)
             self._fail("density_band", f"density departs from rho0 by {100 * d['max_density_deviation']:.1f} % "
                        f"(band {100 * self.cfg.density_band:.0f} %, stability.density_band)", bad)
-        e = d["kinetic_energy"] + d["potential_energy"]
+        e = d["kinetic_energy"] + d["potential_energy"] + d["internal_energy"]
         if self.e0 is None:
             self.e0 = e
         self.ke_scale = max(self.ke_scale, d["kinetic_energy"], self.ke_floor)
         if self.energy_check and e - self.e0 > self.cfg.energy_growth * self.ke_scale:
-            self._fail("energy_growth", f"kinetic + potential energy grew by {e - self.e0:.4g} J (allowed "
+            self._fail("energy_growth", f"kinetic + potential + internal energy grew by {e - self.e0:.4g} J (allowed "
                        f"{self.cfg.energy_growth:g} x {self.ke_scale:.4g} J, stability.energy_growth) without a source",
                        lambda h: np.linalg.norm(h["velocity"], axis=1) >= 0.5 * d["max_speed"])
         if not final:

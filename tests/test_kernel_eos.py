@@ -69,3 +69,28 @@ def test_eos_round_trip_and_warp():
     out = wp.zeros(len(p), dtype=float)
     wp.launch(_eval_eos, len(p), inputs=[wp.array(rho.astype(np.float32)), rho0, b, gamma], outputs=[out])
     assert np.allclose(out.numpy(), p, atol=b * 1e-5)
+
+
+def test_monitor_internal_energy_matches_quadrature():
+    """The monitor's energy budget books the Tait compression energy sum m int_rho0^rho p / rho'^2 drho' (the
+    closed form in kernels/reduce.py) against an independent float64 quadrature, on the hydrostatic column with
+    its densities perturbed both ways (compression and tension)."""
+    from scourhpc.scene import load_scene
+    from scourhpc.solver import Solver
+
+    s = Solver(load_scene("hydrostatic2d"), "cpu")
+    st, t = s.state, s.model.table
+    pos = st.pos.numpy()
+    rng = np.random.default_rng(3)
+    pos[: st.n, 3] *= 1.0 + rng.uniform(-3e-3, 3e-3, st.n)
+    st.pos.assign(pos)
+    got = s.monitor.reduce()["internal_energy"]
+    h = st.host()
+    mob = t.mobile[h["phase"]] > 0.5
+    ref = 0.0
+    for ph, rho in zip(h["phase"][mob], h["density"][mob], strict=True):
+        r = np.linspace(t.rho0[ph], rho, 2001)
+        p = t.B[ph] * ((r / t.rho0[ph]) ** t.gamma[ph] - 1.0)
+        ref += t.mass[ph] * np.trapezoid(p / r**2, r)
+    assert ref > 0
+    assert got == pytest.approx(ref, rel=1e-5)

@@ -44,10 +44,15 @@ def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), posd
                 phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), gravity: wp.vec3,
                 lo: wp.vec3d, hi: wp.vec3d, n: int, nthreads: int, out: wp.array(dtype=wp.float64)):
     """out = [kinetic energy, max |u|^2, non-finite count, max |rho/rho0 - 1| (mobile), potential energy -m g.x,
-    count outside the domain box] over the rank's particles."""
+    count outside the domain box, internal (compression) energy of the Tait EOS] over the rank's particles.
+
+    The internal energy per unit mass e(rho) = int_rho0^rho p / rho'^2 drho' (eq. 3.6) =
+    B / rho0 [((rho / rho0)^(gamma - 1) - 1) / (gamma - 1) + rho0 / rho - 1], in float64: a released column turns
+    it into kinetic energy, which is not growth without a source."""
     t = wp.tid()
     ke = wp.float64(0.0)
     pe = wp.float64(0.0)
+    ei = wp.float64(0.0)
     umax = float(0.0)
     bad = float(0.0)
     dev = float(0.0)
@@ -66,6 +71,10 @@ def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), posd
             x = posd[i]
             pe -= wp.float64(row.mass * row.mobile) * (wp.float64(gravity[0]) * x[0] + wp.float64(gravity[1]) * x[1]
                                                        + wp.float64(gravity[2]) * x[2])
+            r = wp.float64(p[3]) / wp.float64(row.rho0)
+            g1 = wp.float64(row.gamma) - wp.float64(1.0)
+            e = (wp.pow(r, g1) - wp.float64(1.0)) / g1 + wp.float64(1.0) / r - wp.float64(1.0)
+            ei += wp.float64(row.mass * row.mobile) * wp.float64(row.b) / wp.float64(row.rho0) * e
             umax = wp.max(umax, u2 * row.mobile)
             dev = wp.max(dev, wp.abs(p[3] / row.rho0 - 1.0) * row.mobile)
             out_box = x[0] < lo[0] or x[0] > hi[0] or x[1] < lo[1] or x[1] > hi[1] or x[2] < lo[2] or x[2] > hi[2]
@@ -78,3 +87,4 @@ def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), posd
     wp.atomic_max(out, 3, wp.float64(dev))
     wp.atomic_add(out, 4, pe)
     wp.atomic_add(out, 5, wp.float64(outside))
+    wp.atomic_add(out, 6, ei)

@@ -38,6 +38,7 @@ class Model:
         g = list(scene.gravity) + [0.0] * (3 - scene.dim)
         sim.gravity = wp.vec3(*g)
         sim.cs_delta2 = (ph.les_cs * scene.dx) ** 2
+        sim.hold_len = 0.5 * h
         self.sim = sim
         self.grid, self.grid_shape, self.origin = make_grid(scene)
         t = self.table
@@ -51,6 +52,8 @@ class Model:
             r.hbp_m, r.hbp_n = t.hbp_m[k], t.hbp_n[k]
             r.b_pore, r.gamma_pore, r.darcy, r.c_threshold = t.b_pore[k], t.gamma_pore[k], t.darcy[k], t.c_threshold[k]
             r.mu_liquid, r.les = t.mu_liquid[k], t.les[k]
+            r.skel_floor = float(t.sed[k] > 0.5 and self.plan.yield_dp)
+            r.b_floor = t.b_pore[k] if self.plan.pore_pressure else 0.0
             rows.append(r)
         self.rows = wp.array(rows, dtype=PhaseRow, device=device)
         jt = np.stack([t.mass, t.c0, t.sed, (t.kind == 2).astype(float)], axis=1).astype(np.float32)

@@ -86,6 +86,9 @@ class Solver:
         self.bad_state = False
         self.collective_checks = False  # the MPI solver runs the per-step checks after its reductions
         self._fault = _parse_fault(os.environ.get("SCOURHPC_FAULT", ""))
+        # the yield flags are decided in the corrector's evaluation (it reads the predictor's accelerations,
+        # in the same particle order); the predictor's evaluation keeps them (kernels/interactions.py)
+        self._decide_yield = False
         self.shifter = None
         if self.model.plan.shifting:
             from scourhpc.kernels.shifting_pass import ShiftPass
@@ -108,12 +111,17 @@ class Solver:
                 wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.uvisc, st.phase, c.starts, m.grid, m.sim,
                                                         m.rows,
                                                         m.jtab, st.yielded],
-                          outputs=[st.tau_a, st.tau_b, st.nu_dt, st.yield_next, st.conc, st.mu_eff], device=self.device)
+                          outputs=[st.tau_a, st.tau_b, st.nu_dt, st.yield_next, st.conc, st.mu_eff, st.acc,
+                                   int(self._decide_yield)], device=self.device)
             st.yielded, st.yield_next = st.yield_next, st.yielded
         with self.timer("rates"):
             wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
                                                    m.jtab, st.tau_a, st.tau_b, st.yielded, st.uvisc, st.mu_eff],
                       outputs=[st.acc, st.drho], device=self.device)
+            if m.passes.plug_velocity is not None:
+                wp.launch(m.passes.plug_velocity, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim,
+                                                               m.rows, st.yielded], outputs=[st.uvisc],
+                          device=self.device)
 
     def compute_dt(self, t_cap: float = math.inf) -> float:
         m, st = self.model, self.state
@@ -141,12 +149,15 @@ class Solver:
     def step(self, t_cap: float = math.inf) -> float:
         m, st = self.model, self.state
         self.neighbours()
+        self._decide_yield = False
         self.rates()
         dt = self.compute_dt(t_cap)
-        args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, st.yielded, dt, wp.vec3d(*m.origin),
-                m.grid.period_x, st.posd0, st.velrho0]
+        args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, st.yielded, st.uvisc,
+                int(m.passes.plug_velocity is not None), dt, wp.vec3d(*m.origin), m.grid.period_x, st.posd0,
+                st.velrho0]
         with self.timer("integrate"):
             wp.launch(predictor, st.n, inputs=args, device=self.device)
+        self._decide_yield = True
         self.rates()
         with self.timer("integrate"):
             wp.launch(corrector, st.n, inputs=args, device=self.device)

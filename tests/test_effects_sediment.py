@@ -401,3 +401,31 @@ def test_concentration_at_a_flat_bed():
     assert np.all(np.diff(profile) <= 0) and 0 < profile[3] < 1  # falls across the bed surface
     _, conc = run_susp(1.0, np.zeros(1), 0.3, np.array([profile[3] * 3.0]), np.array([3.0]))
     assert conc[0] == pytest.approx(profile[3], rel=1e-6)
+
+
+@wp.kernel
+def _k_hold(rho: wp.array(dtype=float), a: wp.array(dtype=wp.vec3), tau_y: wp.array(dtype=float), lever: float,
+            hold: wp.array(dtype=float), flag: wp.array(dtype=float)):
+    i = wp.tid()
+    hold[i] = yield_dp.holding_stress(rho[i], a[i], lever)
+    flag[i] = yield_dp.is_unheld(tau_y[i], hold[i])
+
+
+def test_holding_stress_matches_numpy_and_releases_only_beyond_the_strength():
+    """tau_hold = rho |a| h / 2 against float64 numpy; a particle in equilibrium (a = 0) is held whatever its
+    strength, one whose holding traction exceeds tau_y is released (strict)."""
+    rng = np.random.default_rng(5)
+    n, h = 400, 3e-3
+    rho = rng.uniform(1000, 2700, n)
+    a = rng.normal(0, 20, (n, 3))
+    a[:5] = 0.0
+    ref = yield_dp.holding_stress_np(rho, a, h)
+    tau_y = ref * rng.uniform(0.5, 1.5, n)
+    tau_y[:5] = 0.0
+    hold, flag = wp.zeros(n, dtype=float, device=DEV), wp.zeros(n, dtype=float, device=DEV)
+    wp.launch(_k_hold, n, inputs=[arr(rho), arr(a, wp.vec3), arr(tau_y), 0.5 * h], outputs=[hold, flag], device=DEV)
+    assert np.allclose(hold.numpy(), ref, rtol=1e-5)
+    assert np.allclose(ref[5:], rho[5:] * np.linalg.norm(a[5:], axis=1) * h / 2)
+    clear = np.abs(tau_y / np.maximum(ref, 1e-30) - 1) > 1e-4
+    assert np.array_equal(flag.numpy()[clear], (ref > tau_y)[clear].astype(float))
+    assert np.all(flag.numpy()[:5] == 0.0)  # at rest in equilibrium: held even with no strength

@@ -5,6 +5,13 @@ p_pw = B_w ((rho_sat / rho0_sat)^gamma_w - 1), B_w = c0_w^2 rho0_w / gamma_w (eq
 water's Tait exponent (eq. 3.6), not the unit weight of eq. 3.37. The total pressure p_t is the sediment's
 own Tait pressure (eq. 3.6) and the skeleton pressure is p_eff = p_t - p_pw (Terzaghi, eq. 3.31); it feeds the
 Drucker-Prager strength in yield_dp.
+
+Tension floor (not in the paper). A granular skeleton carries no tension, so where the Drucker-Prager yield
+criterion is on, the pressure that sediment particles carry into the momentum equation is floored at the pore
+pressure, p >= p_pw (p >= 0 for dry sediment), in kernels/integrate.py. Without it a cohesionless block pulled
+apart turns its negative WCSPH pressure into an attraction that flings particles (tensile instability; the
+stability suite's tension case). The strength is still evaluated from the EOS pressure, so yield_strength sees
+the tension and clamps it.
 """
 
 from __future__ import annotations

@@ -3,7 +3,21 @@
 The DP surface f = sqrt(J2) + (alpha p - kappa) = 0 (eq. 3.28) is matched to Mohr-Coulomb on the deviatoric
 plane (eq. 3.29). With the paper's sign convention alpha < 0, so the yield strength tau_y = -alpha p + kappa
 grows with the skeleton (effective) pressure p of eq. 3.31. With sqrt(J2) = 2 mu sqrt(II_D) (eq. 3.25) a
-particle yields when tau_y < 2 mu sqrt(II_D) (eqs. 3.27 and 3.30).
+particle yields when tau_y < 2 mu_d sqrt(II_D) (eqs. 3.27 and 3.30). mu_d is the particle's dynamic viscosity:
+with HBP rheology its apparent viscosity f1 / 2 (eq. 3.35), so the criterion compares the stress the rheology
+gives with the strength (with a constant mu the rate needed to yield at depth is far beyond a collapse's).
+
+Onset from rest (not in the paper). Un-yielded sediment does not deform (section 3.4.3), so its strain rate is
+zero and the rate criterion alone never releases it: a column with a free face would stand for ever. The stress
+that holds a resting particle is not known without an elastic branch, so it is estimated from the particle's
+unconstrained acceleration a (pressure, stress and body forces, computed for every particle by the rates pass):
+the skeleton must supply the force rho |a| per unit volume over half a smoothing length, a traction
+tau_hold = rho |a| h / 2, and an un-yielded particle yields when tau_hold > tau_y as well. At a vertical face of
+a lithostatic column (h = 1.5 dx) this gives tau_hold = 1.4 tau_y for phi = 19.8 deg: the face fails, as a
+cohesionless face must; for a particle in the surface layer of a slope (a = g sin(theta) along it,
+p = rho g cos(theta) dx / 2) it is tan(theta) > -alpha dx / h. Deeper particles are released by the strain rate
+of the moving layer above them (eq. 3.30). A particle at rest in equilibrium (a = 0) stays un-yielded, and a
+yielded particle un-yields by the rate criterion only.
 """
 
 from __future__ import annotations
@@ -40,6 +54,24 @@ def is_yielded(tau_y: float, mu: float, ii_d: float) -> float:
     """1.0 if tau_y < 2 mu sqrt(II_D) (eqs. 3.27, 3.30), else 0.0; a float so it can scale du/dt without a branch
     (un-yielded sediment gets du/dt = 0, section 3.4.3). Equality counts as un-yielded (strict inequality)."""
     return wp.where(tau_y < 2.0 * mu * wp.sqrt(wp.max(ii_d, 0.0)), 1.0, 0.0)
+
+
+@wp.func
+def holding_stress(rho: float, a: wp.vec3, hold_len: float) -> float:
+    """tau_hold = rho |a| h / 2 (hold_len = h / 2): the traction that holds a resting particle of unconstrained
+    acceleration a."""
+    return rho * wp.length(a) * hold_len
+
+
+@wp.func
+def is_unheld(tau_y: float, tau_hold: float) -> float:
+    """1.0 if the skeleton cannot hold the particle at rest (tau_hold > tau_y), else 0.0."""
+    return wp.where(tau_hold > tau_y, 1.0, 0.0)
+
+
+def holding_stress_np(rho: ArrayLike, a: ArrayLike, h: float) -> np.ndarray:
+    """Float64 reference of holding_stress (a has the vector components on its last axis)."""
+    return np.asarray(rho, np.float64) * np.linalg.norm(np.asarray(a, np.float64), axis=-1) * 0.5 * h
 
 
 def yield_strength_np(alpha: ArrayLike, kappa: ArrayLike, p_eff: ArrayLike) -> np.ndarray:

@@ -7,7 +7,8 @@
 Positions are integrated in float64 (`posd`, absolute) and copied to the float32 working positions relative to
 the grid origin, so a flume 30 m from the origin keeps its sub-micron steps. Walls (mobile = 0) keep their
 prescribed velocity and position; their density is floored at rho0 (DBC). Unyielded sediment (yielded = 0 in a
-sediment row) has du/dt = 0 (section 3.4.3): the same mobility factor, from the table and the flag, no branch.
+sediment row) does not deform (section 3.4.3: du/dt = 0): it moves as a rigid plug at the velocity the plug pass
+gives it (kernels/interactions.py plug_velocity) — the same mobility factor, from the table and the flag.
 """
 
 from __future__ import annotations
@@ -29,7 +30,10 @@ def store(i: int, x: wp.vec3d, u: wp.vec3, rho: float, row: PhaseRow, origin: wp
         x = rel + origin
     posd[i] = x
     pos[i] = wp.vec4(float(rel[0]), float(rel[1]), float(rel[2]), rho)
-    vel[i] = wp.vec4(u[0], u[1], u[2], tait_pressure(rho, row.rho0, row.b, row.gamma))
+    p = tait_pressure(rho, row.rho0, row.b, row.gamma)
+    # no skeleton tension (effects/pore_pressure.py): the momentum sees p >= p_pw in DP sediment
+    p_floor = row.b_floor * (wp.pow(rho / row.rho0, row.gamma_pore) - 1.0)
+    vel[i] = wp.vec4(u[0], u[1], u[2], p + row.skel_floor * wp.max(0.0, p_floor - p))
 
 
 @wp.func
@@ -38,16 +42,25 @@ def mobility(row: PhaseRow, yielded: float) -> float:
 
 
 @wp.func
-def velocity(u0: wp.vec3, du: wp.vec3, row: PhaseRow, mob: float) -> wp.vec3:
-    """Walls keep their prescribed velocity; unyielded sediment is at rest (section 3.4.3: du/dt = 0 from rest,
-    and a particle that un-yields stops instead of coasting through the bed); everything else integrates."""
-    return mob * (u0 + du) + (1.0 - row.mobile) * u0
+def velocity(u0: wp.vec3, du: wp.vec3, row: PhaseRow, mob: float, u_plug: wp.vec3) -> wp.vec3:
+    """Walls keep their prescribed velocity; unyielded sediment moves as a rigid plug with the sediment around
+    it (section 3.4.3, kernels/interactions.py plug_velocity); everything else integrates."""
+    return mob * (u0 + du) + (1.0 - row.mobile) * u0 + (row.mobile - mob) * u_plug
+
+
+@wp.func
+def plug(uvisc: wp.array(dtype=wp.vec3), i: int, plug_on: int, row: PhaseRow, mob: float) -> wp.vec3:
+    """The plug velocity of un-yielded sediment i (zero where there is no yield criterion or i is yielded)."""
+    if plug_on == 0 or row.mobile - mob < 0.5:
+        return wp.vec3()
+    return uvisc[i]
 
 
 @wp.kernel
 def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
-              drho: wp.array(dtype=float), yielded: wp.array(dtype=float), dt: float, origin: wp.vec3d,
+              drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
+              plug_on: int, dt: float, origin: wp.vec3d,
               period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
     i = wp.tid()
     row = rows[phase[i]]
@@ -59,16 +72,18 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     posd0[i] = x0
     velrho0[i] = wp.vec4(u0[0], u0[1], u0[2], r0)
     half = 0.5 * dt
-    u = velocity(u0, half * acc[i], row, mob)
+    up = plug(uvisc, i, plug_on, row, mob)
+    u = velocity(u0, half * acc[i], row, mob, up)
     rho = dbc_density(r0 + half * drho[i], row.rho_min)
-    x = x0 + wp.vec3d((half * mob) * u0)
+    x = x0 + wp.vec3d(half * (mob * u0 + (row.mobile - mob) * up))
     store(i, x, u, rho, row, origin, period_x, posd, pos, vel)
 
 
 @wp.kernel
 def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
-              drho: wp.array(dtype=float), yielded: wp.array(dtype=float), dt: float, origin: wp.vec3d,
+              drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
+              plug_on: int, dt: float, origin: wp.vec3d,
               period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
     i = wp.tid()
     row = rows[phase[i]]
@@ -77,7 +92,8 @@ def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     mob = mobility(row, yielded[i])
     a = acc[i]
     u_half = u0 + (0.5 * dt) * a
-    u = velocity(u0, dt * a, row, mob)
+    up = plug(uvisc, i, plug_on, row, mob)
+    u = velocity(u0, dt * a, row, mob, up)
     rho = dbc_density(s[3] + dt * drho[i], row.rho_min)
-    x = posd0[i] + wp.vec3d((dt * mob) * u_half)  # unyielded sediment and walls do not move
+    x = posd0[i] + wp.vec3d(dt * (mob * u_half + (row.mobile - mob) * up))  # walls do not move
     store(i, x, u, rho, row, origin, period_x, posd, pos, vel)

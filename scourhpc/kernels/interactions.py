@@ -20,6 +20,7 @@ import warp as wp
 from scourhpc.effects.artificial_viscosity import artificial_pair
 from scourhpc.effects.continuity import continuity_pair
 from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho
+from scourhpc.effects.eos import tait_pressure
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
@@ -28,7 +29,7 @@ from scourhpc.effects.rheology import hbp_viscosity
 from scourhpc.effects.seepage import seepage_pair
 from scourhpc.effects.suspension import concentration, vand_viscosity
 from scourhpc.effects.viscosity import pack_a, pack_b, second_invariant, strain_rate, stress_pair, unpack
-from scourhpc.effects.yield_dp import is_yielded, yield_strength
+from scourhpc.effects.yield_dp import holding_stress, is_unheld, is_yielded, yield_strength
 from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo
 from scourhpc.plan import Plan
 
@@ -46,6 +47,7 @@ class Sim:
     alpha: float  # artificial viscosity
     gravity: wp.vec3
     cs_delta2: float  # (C_s dx)^2 of the Smagorinsky model, eq. 3.14
+    hold_len: float  # h / 2: the lever of the holding stress of resting sediment (effects/yield_dp.py)
 
 
 @wp.struct
@@ -71,13 +73,16 @@ class PhaseRow:
     c_threshold: float
     mu_liquid: float
     les: float
+    skel_floor: float  # 1: the skeleton carries no tension, p >= p_pw (sediment with the yield criterion)
+    b_floor: float  # B of that floor's pore pressure (0 for dry sediment: p >= 0)
 
 
 class Passes:
-    def __init__(self, stress, rates, wall_velocity=None):
+    def __init__(self, stress, rates, wall_velocity=None, plug_velocity=None):
         self.stress = stress
         self.rates = rates
         self.wall_velocity = wall_velocity
+        self.plug_velocity = plug_velocity
 
 
 def fast_math_for(device: str, plan: Plan | None = None) -> bool:
@@ -130,14 +135,48 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             acc += wp.vec4(w * vj[0], w * vj[1], w * vj[2], w)
         return acc
 
+    @wp.func
+    def mirror_pair(j: int, xm: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                    phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
+                    s0: wp.vec4, sd: wp.vec3, sdd: wp.mat33, sud: wp.mat33, ulo: wp.vec3, uhi: wp.vec3):
+        """Moments of the fluid around the mirror point xm for the linear (MLS) fit of wall_velocity:
+        sum w (u, 1), sum w d, sum w d d^T, sum w u d^T with d = (x_j - xm) / h, and the range of u."""
+        pj = pos[j]
+        dj = image(wp.vec3(pj[0], pj[1], pj[2]) - xm, grid)
+        r2 = wp.dot(dj, dj)
+        if r2 < sim.support2:
+            row = rows[phase[j]]
+            if row.mobile > 0.5:
+                w = row.mass / pj[3] * wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
+                vj = vel[j]
+                u = wp.vec3(vj[0], vj[1], vj[2])
+                d = dj * sim.inv_h
+                s0 += wp.vec4(w * u[0], w * u[1], w * u[2], w)
+                sd += w * d
+                sdd += w * wp.outer(d, d)
+                sud += w * wp.outer(u, d)
+                ulo = wp.min(ulo, u)
+                uhi = wp.max(uhi, u)
+        return s0, sd, sdd, sud, ulo, uhi
+
     @wp.kernel(module="unique", module_options=_OPTS)
     def wall_velocity(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
                       mirror: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
                       rows: wp.array(dtype=PhaseRow), uvisc: wp.array(dtype=wp.vec3)):
         """Velocity the stress pass sees: u itself for fluid; for a wall particle the mirror ghost 2 u_w - u~, with
-        u~ the Shepard average of the fluid at the particle's mirror point across the wall (no-slip by
-        extrapolation, Morris et al. 1997 / Marrone et al. 2011), so the stress-form viscosity (3.11-3.13) feels the
-        wall where DBC alone leaves the near-wall shear far too weak (measured: 80 % slip in a Poiseuille channel)."""
+        u~ the fluid velocity at the particle's mirror point across the wall (no-slip by extrapolation, Morris et
+        al. 1997 / Marrone et al. 2011), so the stress-form viscosity (3.11-3.13) feels the wall where DBC alone
+        leaves the near-wall shear far too weak (measured: 80 % slip in a Poiseuille channel).
+
+        u~ is the weighted least-squares linear fit (MLS, Wendland weights) u~ = u_bar - g . d_bar through the fluid
+        around the mirror point, exact for linear fields. The plain Shepard average it replaces is biased towards
+        the interior wherever the mirror point is near the wall (the support is one-sided): in a shear layer it
+        over-estimates u~ by u' times the weights' centroid offset (0.36 dx at the first layer's mirror point for
+        h = 1.5 dx), so the ghosts drag too hard (poiseuille_bingham2d at H/6, steady: Shepard 5.2 % L2 from
+        Bingham, plug 0.97 u_p where the HBP model's own exact plug is 1.04 u_p; the fit 2.6 %, plug 1.03 u_p).
+        A ridge of 1e-4 h^2 on the covariance keeps the fit regular in 2-D (no z spread) and for degenerate
+        neighbourhoods, and u~ is clamped into the range of the fluid velocities it is fitted to, so a poorly
+        supported mirror point (thin film, corner) cannot extrapolate a new extremum."""
         i = wp.tid()
         v4 = vel[i]
         u = wp.vec3(v4[0], v4[1], v4[2])
@@ -149,7 +188,12 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         xi = wp.vec3(p4[0], p4[1], p4[2]) + mirror[i]
         lo = scan_lo(xi, grid)
         hi = scan_hi(xi, grid)
-        acc = wp.vec4()
+        s0 = wp.vec4()
+        sd = wp.vec3()
+        sdd = wp.mat33()
+        sud = wp.mat33()
+        ulo = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+        uhi = wp.vec3(-1.0e30, -1.0e30, -1.0e30)
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
                 if row_gap2(xi, cy, cz, grid) < sim.support2:
@@ -157,14 +201,21 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+                                s0, sd, sdd, sud, ulo, uhi = mirror_pair(j, xi, pos, vel, phase, rows, sim, grid,
+                                                                         s0, sd, sdd, sud, ulo, uhi)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+                            s0, sd, sdd, sud, ulo, uhi = mirror_pair(j, xi, pos, vel, phase, rows, sim, grid,
+                                                                     s0, sd, sdd, sud, ulo, uhi)
         ut = wp.vec3()
-        if acc[3] > 0.0:
-            ut = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]
+        if s0[3] > 0.0:
+            inv_w = 1.0 / s0[3]
+            ub = wp.vec3(s0[0], s0[1], s0[2]) * inv_w  # Shepard average
+            db = sd * inv_w  # weighted centroid offset from the mirror point, in h
+            cov = sdd * inv_w - wp.outer(db, db) + wp.diag(wp.vec3(1.0e-4, 1.0e-4, 1.0e-4))
+            grad = (sud * inv_w - wp.outer(ub, db)) * wp.inverse(cov)  # du/d(x/h) of the weighted fit
+            ut = wp.min(wp.max(ub - grad * db, ulo), uhi)
         uvisc[i] = 2.0 * u - ut
 
     @wp.func
@@ -186,18 +237,21 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         return g, vols
 
     @wp.func
-    def constitutive(eps: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2, sim: Sim):
+    def constitutive(eps: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2, sim: Sim,
+                     a_i: wp.vec3, y_old: float, decide: int):
         """Viscosity of particle i and its yielded flag: Newtonian (3.13) + LES (3.14) for the liquid; for
         sediment the skeleton pressure (3.31-3.34) sets the Drucker-Prager strength (3.28-3.30), HBP gives the
         apparent viscosity (3.35) and yielded particles below the suspension threshold take Vand's (3.42).
-        Table-driven: every row evaluates the same code and row.sed selects the result."""
+        The flag is decided once per step (decide = 1, the corrector's evaluation) from the rate criterion
+        (3.30) or the holding stress of the particle's unconstrained acceleration a_i (yield_dp.py); the
+        predictor's evaluation keeps y_old. Table-driven: every row evaluates the same code, row.sed selects."""
         mu = row.mu
         if wp.static(LES):
             mu += row.les * rho_i * smagorinsky_nu(eps, sim.cs_delta2)
         yld = float(1.0)
         if wp.static(SED):
             ii = second_invariant(eps)  # eq. 3.26
-            p_eff = p_i
+            p_eff = tait_pressure(rho_i, row.rho0, row.b, row.gamma)  # the EOS's, before the tension floor
             if wp.static(PORE):
                 p_eff = effective_pressure(p_i, pore_pressure(rho_i, row.rho0, row.b_pore, row.gamma_pore))
             tau_y = yield_strength(row.alpha_dp, row.kappa_dp, p_eff)
@@ -206,7 +260,10 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                 mu_s = hbp_viscosity(tau_y, row.mu, row.hbp_m, row.hbp_n, ii)
             y = float(1.0)
             if wp.static(YIELD):
-                y = is_yielded(tau_y, row.mu, ii)
+                y = y_old
+                if decide == 1:
+                    y = wp.max(is_yielded(tau_y, mu_s, ii),
+                               (1.0 - y_old) * is_unheld(tau_y, holding_stress(rho_i, a_i, sim.hold_len)))
             if wp.static(SUSP):
                 c_v = concentration(vols[1], vols[0])
                 if y > 0.5 and c_v < row.c_threshold:
@@ -221,7 +278,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
                jtab: wp.array(dtype=wp.vec4), yield_in: wp.array(dtype=float), tau_a: wp.array(dtype=wp.vec3),
                tau_b: wp.array(dtype=wp.vec3), nu_dt: wp.array(dtype=float), yield_out: wp.array(dtype=float),
-               conc: wp.array(dtype=float), mu_eff: wp.array(dtype=float)):
+               conc: wp.array(dtype=float), mu_eff: wp.array(dtype=float), acc: wp.array(dtype=wp.vec3),
+               decide: int):
         i = wp.tid()
         p4 = pos[i]
         xi = wp.vec3(p4[0], p4[1], p4[2])
@@ -245,7 +303,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                             g, vols = grad_pair(j, xi, ui, pos, uvisc, phase, jtab, yield_in, sim, grid, g, vols)
         row = rows[phase[i]]
         eps = strain_rate(g)  # eq. 3.12
-        mu, yld = constitutive(eps, row, p4[3], v4[3], vols, sim)
+        mu, yld = constitutive(eps, row, p4[3], v4[3], vols, sim, acc[i], yield_in[i], decide)
         tau = (2.0 * mu) * eps  # eq. 3.13 with the particle's own viscosity
         tau_a[i] = pack_a(tau)
         tau_b[i] = pack_b(tau)
@@ -352,4 +410,39 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         acc_out[i] = acc
         drho_out[i] = drho
 
-    return Passes(stress=stress if LAM else None, rates=rates, wall_velocity=wall_velocity if LAM else None)
+    @wp.kernel(module="unique", module_options=_OPTS)
+    def plug_velocity(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                      starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
+                      yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3)):
+        """Velocity of un-yielded sediment (section 3.4.3): it does not deform (du/dt = 0 for a plug that moves
+        with its surroundings) but is carried as a rigid plug, at the Shepard average velocity of the sediment
+        around it (itself included). A plug inside a resting bed is at rest; a plug that moves with its
+        neighbours keeps its velocity; one coasting through a resting bed is stopped by it (no ploughing).
+        Written over uvisc of un-yielded sediment after the rates pass, where the integrator reads it."""
+        i = wp.tid()
+        row = rows[phase[i]]
+        if row.sed < 0.5 or yielded[i] > 0.5:
+            return
+        p4 = pos[i]
+        xi = wp.vec3(p4[0], p4[1], p4[2])
+        lo = scan_lo(xi, grid)
+        hi = scan_hi(xi, grid)
+        acc = wp.vec4()
+        for cz in range(lo[2], hi[2] + 1):
+            for cy in range(lo[1], hi[1] + 1):
+                if row_gap2(xi, cy, cz, grid) < sim.support2:
+                    if wp.static(PER):
+                        for cx in range(lo[0], hi[0] + 1):
+                            rr = cell_range(starts, cx, cy, cz, grid)
+                            for j in range(rr[0], rr[1]):
+                                if rows[phase[j]].sed > 0.5:
+                                    acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+                    else:
+                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
+                        for j in range(rr[0], rr[1]):
+                            if rows[phase[j]].sed > 0.5:
+                                acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+        uvisc[i] = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]  # acc[3] > 0: i is in its own sum
+
+    return Passes(stress=stress if LAM else None, rates=rates, wall_velocity=wall_velocity if LAM else None,
+                  plug_velocity=plug_velocity if (LAM and YIELD) else None)

@@ -2,7 +2,7 @@
 the halo overlap (SCOURHPC_HALO_OVERLAP).
 
   python workflows/bench/scaling.py --ranks 1 2 3 4 --dx 0.02 --steps 100 --device auto     # GPU(s)
-  python workflows/bench/scaling.py --ranks 1 2 --dx 0.08 --steps 5 --device cpu            # CPU smoke check
+  python workflows/bench/scaling.py --ranks 1 2 --dx 0.06 --steps 5 --device cpu            # CPU smoke check
   python workflows/bench/scaling.py --mpiexec "/usr/bin/mpiexec --allow-run-as-root --oversubscribe -x PYTHONPATH" ...
 
 With --device auto, rank r runs on cuda:<local rank mod GPUs>: on a 1-GPU machine every rank shares cuda:0 (the

@@ -1,6 +1,8 @@
 """Sediment scenes (paper section 3.4): Bingham Poiseuille against FORMULAS.md section 2, the erodible dam break
 stays finite with exact mass per phase, and a water-only scene compiles none of the sediment code."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -91,3 +93,41 @@ def _generated_source(passes) -> str:
         b = ModuleBuilder(k.module, k.module.options)
         out.append(b.codegen("cpu"))
     return "\n".join(out)
+
+
+@pytest.mark.slow
+def test_sediment_collapse_fails_from_rest(tmp_path):
+    """sediment_collapse2d at dx = 0.005 m (800 particles) for the first 0.08 s: the lithostatic column at rest
+    must fail at its free face (holding-stress onset, effects/yield_dp.py) while its lower back corner stays
+    (mostly) unyielded and at rest; finite, mass exact. Before the onset rule nothing ever yielded (the front
+    stayed at 0.2 m). The full collapse (deposit slope 16.2 deg at dx = 0.005 after 0.64 s, 132 454 steps,
+    14 min of one CPU core; paper 16 deg) is the benchmark workflows/bench/collapse.py. Measured here on the
+    dev VM (13 273 steps, 74 s): runout 0.2087 m, 40 % yielded, max speed 0.39 m/s."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
+    from collapse import deposit_metrics
+
+    dx = 0.005
+    scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.08",
+                                               "output.profile_times=[0.0, 0.08]"])
+    s = Solver(scene, "cpu")
+    info = s.run(tmp_path / "run", progress=False)
+    assert info["status"] == "completed"
+    assert info["mass_final"] == info["mass_initial"]
+    h = s.state.host()
+    sand = s.model.table.names.index("sand")
+    m = deposit_metrics(h, sand, dx)
+    sed = h["phase"] == sand
+    x, z = h["position"][sed, 0], h["position"][sed, 1]
+    back = (x < 0.05) & (z < 0.05)  # the lower back corner, far from the failing face
+    speed = np.linalg.norm(h["velocity"][sed], axis=1)
+    print(f"\ncollapse onset: {info['steps']} steps; {m}; back: yielded {h['yielded'][sed][back].mean():.3f}, "
+          f"max speed {speed[back].max():.2e} m/s")
+    for k in ("position", "velocity", "density", "pressure"):
+        assert np.all(np.isfinite(h[k])), k
+    assert m["runout_m"] > 0.2 + dx  # the face has failed and the toe runs out
+    assert m["max_speed"] > 0.1  # the failing wedge moves
+    assert 0.02 < m["yielded_fraction"] < 0.8  # a failing wedge, not the whole column
+    # the back stays put (measured: 9 % of it yielded, the column against the wall; 8e-3 m/s at most)
+    assert h["yielded"][sed][back].mean() < 0.2 and speed[back].max() < 0.01

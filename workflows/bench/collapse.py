@@ -1,0 +1,80 @@
+"""Dry granular column collapse (paper section 5.2, Bui et al. 2008): deposit slope, runout and yielded region.
+
+  python workflows/bench/collapse.py [--dx 0.002] [--end 0.64] [--device auto] [--out DIR]
+
+Runs `sediment_collapse2d` (default dx = 0.002 m, the paper's 5000 particles) from rest to --end, then prints
+and writes (collapse_<dx>.json under --out) the deposit metrics of `deposit_metrics`: the slope of the free
+surface (least-squares line through the surface heights between 15 % and 85 % of the initial height; paper
+16 deg, Bui et al. 15 deg), the runout (largest x of the sediment), the height at the back wall, the yielded
+fraction and the largest speed (rest). The run directory (profiles.nc at the scene's profile times, snapshots)
+is kept under --out. tests/test_sediment_scenes.py uses `deposit_metrics` too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+H0, L0 = 0.1, 0.2  # the column's initial height and length [m]
+
+
+def surface_heights(x: np.ndarray, z: np.ndarray, dx: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bins of width 2 dx along x: centre and the top of the highest sediment particle (z + dx / 2)."""
+    edges = np.arange(0.0, x.max() + 2 * dx, 2 * dx)
+    k = np.digitize(x, edges) - 1
+    top = np.full(len(edges) - 1, np.nan)
+    np.fmax.at(top, k, z + 0.5 * dx)
+    centre = 0.5 * (edges[:-1] + edges[1:])
+    ok = np.isfinite(top)
+    return centre[ok], top[ok]
+
+
+def deposit_metrics(h: dict, sed_phase: int, dx: float) -> dict:
+    """Slope [deg], runout [m], back height [m], yielded fraction and max speed of the sediment in `h`
+    (State.host() fields)."""
+    sed = h["phase"] == sed_phase
+    x, z = h["position"][sed, 0], h["position"][sed, 1]
+    xc, top = surface_heights(x, z, dx)
+    band = (top > 0.15 * H0) & (top < 0.85 * H0)
+    slope = math.degrees(math.atan(-np.polyfit(xc[band], top[band], 1)[0])) if band.sum() >= 3 else float("nan")
+    return {"slope_deg": slope, "runout_m": float(x.max() + 0.5 * dx), "back_height_m": float(top[0]),
+            "yielded_fraction": float(np.mean(h["yielded"][sed])) if "yielded" in h else float("nan"),
+            "max_speed": float(np.linalg.norm(h["velocity"][sed], axis=1).max()), "n_surface_fit": int(band.sum())}
+
+
+def main() -> None:
+    import warp as wp
+
+    wp.config.quiet = True
+    from scourhpc.cli import pick_device
+    from scourhpc.scene import load_scene
+    from scourhpc.solver import Solver
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, default=0.002)
+    ap.add_argument("--end", type=float, default=0.64)
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--out", default=os.environ.get("OUT", "workflows/bench/results"))
+    a = ap.parse_args()
+    dev = pick_device(a.device)
+    scene = load_scene("sediment_collapse2d", [f"scene.dx={a.dx}", f"scene.end_time={a.end}"])
+    s = Solver(scene, dev)
+    out = Path(a.out)
+    t0 = time.perf_counter()
+    info = s.run(out / f"collapse_dx{a.dx:g}", progress=False)
+    wall = time.perf_counter() - t0
+    m = deposit_metrics(s.state.host(), s.model.table.names.index("sand"), a.dx)
+    res = {"dx": a.dx, "end": a.end, "device": dev, "status": info["status"], "steps": info["steps"],
+           "wall_s": wall, "particles": int(s.state.n), **m}
+    (out / f"collapse_dx{a.dx:g}.json").write_text(json.dumps(res, indent=1))
+    print(json.dumps(res, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -114,6 +114,12 @@ class State:
 
     FIELDS = ("posd", "pos", "vel", "phase", "id", "yielded", "mirror")
 
+    @property
+    def fields(self) -> tuple[str, ...]:
+        """Arrays that travel with the particles (sort, migration, halos). The suspension concentration is an
+        output of the stress pass that snapshots record, so it travels too where the plan computes it."""
+        return self.FIELDS + (("conc",) if self.model.plan.suspension else ())
+
     def __init__(self, model: Model, particles: Particles, capacity: int | None = None):
         self.model = model
         self.device = model.device
@@ -143,7 +149,7 @@ class State:
         self.yield_next = wp.full(cap, 1.0, dtype=float, device=d)
         self.conc = mk(float) if self.model.plan.suspension else one(float)
 
-        self.spare = {f: mk(getattr(self, f).dtype) for f in self.FIELDS}
+        self.spare = {f: mk(getattr(self, f).dtype) for f in self.fields}
 
     def load(self, p: Particles) -> None:
         m = self.model
@@ -168,7 +174,7 @@ class State:
 
     def permute(self, order: wp.array) -> None:
         """Reorder the particle arrays by `order` (new slot -> old slot), double-buffered."""
-        for f in self.FIELDS:
+        for f in self.fields:
             src, dst = getattr(self, f), self.spare[f]
             wp.launch(gather, self.n, inputs=[src, order], outputs=[dst], device=self.device)
             setattr(self, f, dst)

@@ -116,7 +116,7 @@ class ParallelState(State):
         """Grow the arrays keeping the first n particles (halos and incoming migrants append)."""
         if need <= self.capacity:
             return
-        keep = {f: getattr(self, f) for f in self.FIELDS}
+        keep = {f: getattr(self, f) for f in self.fields}
         self.capacity = int(need * 1.25) + 64
         self._alloc(self.capacity)
         for f, old in keep.items():
@@ -421,7 +421,7 @@ class ParallelSolver(Solver):
             self.recv_counts = self.comm.alltoall(self.send_counts)
         nr = int(self.recv_counts.sum())
         st.reserve(n_own + nr)
-        self._transfer(tuple(f for f in st.FIELDS if f not in ("posd", "ghost")), self._send_idx, self._append)
+        self._transfer(tuple(f for f in st.fields if f not in ("posd", "ghost")), self._send_idx, self._append)
         self._stale = False
         if nr:
             st.ghost[n_own : n_own + nr].fill_(1)
@@ -614,7 +614,7 @@ class ParallelSolver(Solver):
         if R == 1:  # no halos, one owner: nothing to drop or send (10 % of a 250 k-particle GPU step)
             self._expanded = False
             return
-        fields = tuple(f for f in st.FIELDS if f != "ghost")
+        fields = tuple(f for f in st.fields if f != "ghost")
         n = st.n
         with self._wall("migrate"):
             stay = self.buf.scratch("stay", wp.int32, n)
@@ -669,7 +669,7 @@ class ParallelSolver(Solver):
                 sidx = self.buf.scratch("stay_idx", wp.int32, n_stay)
                 if n_stay:
                     wp.launch(compact_index, n, inputs=[stay, sscan, 0], outputs=[sidx], device=self.device)
-                for f in st.FIELDS:
+                for f in st.fields:
                     src, dst = getattr(st, f), st.spare[f]
                     if n_stay:
                         wp.launch(gather, n_stay, inputs=[src, sidx], outputs=[dst], device=self.device)

@@ -10,6 +10,8 @@ Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa wher
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import warp as wp
 
@@ -161,3 +163,39 @@ class Recorders:
             self.gauges.flush()
         if self.profiles is not None:
             self.profiles.flush()
+
+
+class OutputSchedule:
+    """When gauges, profiles and snapshots are due: one timetable for the serial and the MPI loops (every rank
+    takes the same decisions from the same simulated time)."""
+
+    def __init__(self, out, end: float):
+        self.end = end
+        self.eps = 1e-9 * max(1.0, end)
+        self.interval = {"gauge": out.gauge_interval, "snapshot": out.snapshot_interval}
+        self.next = {"gauge": 0.0, "snapshot": 0.0}
+        self.last = {"gauge": -math.inf, "snapshot": -math.inf}
+        self.profile_times = sorted(out.profile_times)
+
+    def next_time(self) -> float:
+        """The next time the loop must land on (the step's dt is capped to reach it)."""
+        return min([self.next["gauge"], self.next["snapshot"], self.end] + self.profile_times[:1])
+
+    def reached(self, t: float) -> bool:
+        return t + self.eps >= self.next_time()
+
+    def due(self, kind: str, t: float, final: bool = False) -> bool:
+        """Whether `kind` ("gauge" or "snapshot") is to be recorded at t; if so, books it and sets the next time."""
+        if not ((t + self.eps >= self.next[kind] or final) and t > self.last[kind] + self.eps):
+            return False
+        self.last[kind] = t
+        self.next[kind] = (math.floor(t / self.interval[kind] + 1e-6) + 1) * self.interval[kind]
+        return True
+
+    def profiles_due(self, t: float) -> int:
+        """How many profile times t has reached (each is recorded once, now)."""
+        k = 0
+        while self.profile_times and t + self.eps >= self.profile_times[0]:
+            self.profile_times.pop(0)
+            k += 1
+        return k

@@ -20,7 +20,7 @@ from scourhpc.kernels.reduce import REDUCE_THREADS, max_force
 from scourhpc.model import Model, State
 from scourhpc.monitor import Monitor, Unstable
 from scourhpc.plan import plan_flags
-from scourhpc.recorders import Recorders
+from scourhpc.recorders import OutputSchedule, Recorders
 from scourhpc.scene import Scene
 
 
@@ -210,31 +210,21 @@ class Solver:
             "status": "running", "end_time": end})
         info.write()
         rec = Recorders(self.model, run_dir)
-        out = s.output
-        events = {"gauge": 0.0, "snapshot": 0.0}
-        last = {"gauge": -math.inf, "snapshot": -math.inf}
+        sched = OutputSchedule(s.output, end)
         shift_log: list[dict] = []
-        profile_times = sorted(out.profile_times)
-        bar = Progress(end, enabled=progress, log_interval_s=out.log_interval)
+        bar = Progress(end, enabled=progress, log_interval_s=s.output.log_interval)
         wall0 = time.perf_counter()
         status, diag = "completed", None
         mass0 = self._mass_by_phase()
 
         def record(final: bool = False) -> None:
-            nonlocal profile_times
             t = self.time
-            eps = 1e-9 * max(1.0, end)
-            if (t + eps >= events["gauge"] or final) and t > last["gauge"] + eps:
+            if sched.due("gauge", t, final):
                 rec.sample_gauges(t, self.state, self.cells.starts)
-                last["gauge"] = t
-                events["gauge"] = (math.floor(t / out.gauge_interval + 1e-6) + 1) * out.gauge_interval
-            while profile_times and t + eps >= profile_times[0]:
+            for _ in range(sched.profiles_due(t)):
                 rec.sample_profiles(t, self.state, self.cells.starts)
-                profile_times = profile_times[1:]
-            if (t + eps >= events["snapshot"] or final) and t > last["snapshot"] + eps:
+            if sched.due("snapshot", t, final):
                 self.write_snapshot(run_dir)
-                last["snapshot"] = t
-                events["snapshot"] = (math.floor(t / out.snapshot_interval + 1e-6) + 1) * out.snapshot_interval
                 rec.flush()
                 if self.shifter is not None:  # issue 4: free-surface fraction and largest shift per output
                     shift_log.append({"time": t, "step": self.step_count, **self.shifter.pop_stats()})
@@ -248,11 +238,11 @@ class Solver:
             record()
             self.monitor.save_good()  # the initial state is the first good one
             while self.time < end * (1 - 1e-12):
-                nxt = min([events["gauge"], events["snapshot"], end] + profile_times[:1])
+                nxt = sched.next_time()
                 self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
                 if self.step_count % s.stability.check_every == 0:
                     self.check_stable()
-                if self.time + 1e-9 * max(1.0, end) >= nxt:
+                if sched.reached(self.time):
                     self.neighbours()  # recorders search cells of the current positions
                     record()
                 bar.update(self.time, self.dt, self.step_count)

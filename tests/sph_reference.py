@@ -28,7 +28,9 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
         drho_h = 0.0
         if hydrostatic:
             gx = np.einsum("k,ijk->ij", np.asarray(gravity), xij)
-            drho_h = -t.rho0[phase][:, None] * gx / t.c0[phase][:, None] ** 2
+            # local hydrostatic slope: rho_h = rho0 (rho_i / rho0)^(2 - gamma)  (effects/delta_sph.py)
+            rho_h = t.rho0[phase] * (rho / t.rho0[phase]) ** (2.0 - t.gamma[phase])
+            drho_h = -rho_h[:, None] * gx / t.c0[phase][:, None] ** 2
         psi_dot = 2 * (rho[None, :] - rho[:, None] - drho_h) * (-F * r2) / (r2 + 0.1 * h * h)
         drho += coef * np.sum(np.where(same & near, V[None, :] * psi_dot, 0.0), axis=1)
     acc = -np.einsum("j,ij,ijk->ik", m, (p[:, None] + p[None, :]) / (rho[:, None] * rho[None, :]), gw)

@@ -285,6 +285,13 @@ def test_shifting_matches_one_rank(tmp_path):
     dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
     for k, v in dev.items():
         assert v <= TOL, (k, v)
+    # issue 4: run.json's shifting log, reduced over the ranks (halo copies not counted), equals the 1-rank one
+    l1, l3 = run_json(tmp_path / "n1")["shifting"], run_json(tmp_path / "n3")["shifting"]
+    assert [e["time"] for e in l1] == [e["time"] for e in l3] and len(l1) >= 2
+    for a, b in zip(l1[1:], l3[1:]):
+        assert 0.0 < a["free_surface_fraction"] < 0.5 and a["max_shift"] > 0.0
+        assert b["free_surface_fraction"] == pytest.approx(a["free_surface_fraction"], abs=2e-3)
+        assert b["max_shift"] == pytest.approx(a["max_shift"], rel=1e-3)
 
 
 @mpi

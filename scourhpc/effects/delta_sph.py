@@ -9,8 +9,12 @@ which moves density from dense to light neighbours.
 Variant "fourtakas" (default; Fourtakas et al. 2019, the DualSPHysics DDT 2): diffuse only the departure from
 hydrostatics, rho_j - rho_i - (rho_j^H - rho_i^H). The plain eq. 3.17 ("molteni") diffuses the hydrostatic
 gradient itself where the kernel is truncated at the free surface, which lowers the bed pressure of a column at
-rest by ~4 % at 20 particles per depth (measured with hydrostatic2d); the correction removes that drift. To first
-order in p/B, rho_j^H - rho_i^H = rho0 (p_j^H - p_i^H) / (gamma B) = -rho0 g . x_ij / c0^2.
+rest by ~4 % at 20 particles per depth (measured with hydrostatic2d); the correction removes that drift.
+Hydrostatics gives dp = -rho g . dx and the Tait EOS dp = c^2 drho with c^2 = c0^2 (rho / rho0)^(gamma - 1), so
+over one pair rho_j^H - rho_i^H = -rho_h g . x_ij / c0^2 with rho_h = rho0 (rho_i / rho0)^(2 - gamma). The
+first-order form rho_h = rho0 (the DualSPHysics one) overstates the slope by 5 % at the bed of a 0.4 m column
+with c0 = 20 m/s (rho = 1.0095 rho0): the diffusion then holds the column in a density profile steeper than
+the momentum balance wants, which kept the bed pressure of hydrostatic2d ~0.9 % high at every resolution.
 """
 
 from __future__ import annotations
@@ -27,8 +31,15 @@ def delta_pair(coef: float, vol_j: float, rho_i: float, rho_j: float, drho_h: fl
 
 
 @wp.func
-def hydrostatic_drho(rho0: float, c0: float, gravity: wp.vec3, xij: wp.vec3) -> float:
-    return -rho0 * wp.dot(gravity, xij) / (c0 * c0)
+def hydrostatic_scale(rho_i: float, rho0: float, gamma: float) -> float:
+    """rho_h = rho0 (rho_i / rho0)^(2 - gamma): the density scale of the local hydrostatic density slope."""
+    return rho0 * wp.pow(rho_i / rho0, 2.0 - gamma)
+
+
+@wp.func
+def hydrostatic_drho(rho_h: float, c0: float, gravity: wp.vec3, xij: wp.vec3) -> float:
+    """rho_j^H - rho_i^H over one pair (x_ij = x_i - x_j), rho_h from hydrostatic_scale."""
+    return -rho_h * wp.dot(gravity, xij) / (c0 * c0)
 
 
 def delta_np(coef, vol_j, rho_i, rho_j, xij, grad_w, h, drho_h=0.0):

@@ -19,7 +19,7 @@ import warp as wp
 
 from scourhpc.effects.artificial_viscosity import artificial_pair
 from scourhpc.effects.continuity import continuity_pair
-from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho
+from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho, hydrostatic_scale
 from scourhpc.effects.eos import tait_pressure
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
@@ -317,7 +317,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
 
     @wp.func
     def rate_pair(j: int, xi: wp.vec3, ui: wp.vec3, rho_i: float, p_i: float, ph_i: int, c_i: float,
-                  rho0_i: float, dcoef: float, tau_i: wp.mat33, pos: wp.array(dtype=wp.vec4),
+                  rho_h: float, dcoef: float, tau_i: wp.mat33, pos: wp.array(dtype=wp.vec4),
                   vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3),
                   tau_b: wp.array(dtype=wp.vec3), uvisc: wp.array(dtype=wp.vec3), mu_i: float, sim: Sim, grid: Grid,
@@ -340,7 +340,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                 if ph_j == ph_i:  # per phase, section 3.3.2
                     dh = float(0.0)
                     if wp.static(DHYD):
-                        dh = hydrostatic_drho(rho0_i, c_i, sim.gravity, xij)
+                        dh = hydrostatic_drho(rho_h, c_i, sim.gravity, xij)
                     drho += delta_pair(dcoef, vol_j, rho_i, rho_j, dh, f, r2, sim.eta2_delta)
             acc += pressure_pair(m_j, p_i, vj[3], rho_i, rho_j, gw)  # eq. 3.5, -p part
             if wp.static(LAM):
@@ -382,6 +382,10 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         k_i = float(0.0)
         if wp.static(SEEP):
             k_i = row.darcy * row.sed * yielded[i]
+        # hydrostatic density slope of the Fourtakas correction at this particle's density (effects/delta_sph.py)
+        rho_h = row.rho0
+        if wp.static(DHYD):
+            rho_h = hydrostatic_scale(rho_i, row.rho0, row.gamma)
         tau_i = wp.mat33()
         if wp.static(LAM):
             tau_i = unpack(tau_a[i], tau_b[i])
@@ -396,13 +400,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i,
+                                acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i,
                                                       pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i,
                                                       acc, drho)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, row.rho0, dcoef, tau_i, pos,
+                            acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i, pos,
                                                   vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i, acc,
                                                   drho)
         if wp.static(GRAV):

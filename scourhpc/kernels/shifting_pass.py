@@ -23,6 +23,7 @@ in `stats()` / `pop_stats()`, so a step costs no extra host sync.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -181,15 +182,20 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
 
     @wp.kernel(module="unique", module_options=_OPTS)
     def stats(dr: wp.array(dtype=wp.vec3), fs: wp.array(dtype=float), phase: wp.array(dtype=wp.int32),
-              rows: wp.array(dtype=PhaseRow), n: int, nthreads: int, max_dr2: wp.array(dtype=wp.float64),
-              counts: wp.array(dtype=wp.float64)):
-        """max_dr2[0] = max |delta r|^2 (atomic max: kept across applies); counts += (free-surface liquid, liquid)."""
+              rows: wp.array(dtype=PhaseRow), ghost: wp.array(dtype=wp.int32), has_ghost: int, n: int, nthreads: int,
+              max_dr2: wp.array(dtype=wp.float64), counts: wp.array(dtype=wp.float64)):
+        """max_dr2[0] = max |delta r|^2 (atomic max: kept across applies); counts += (free-surface liquid, liquid).
+        Halo copies (ghost != 0, MPI runs) are another rank's particles: not counted."""
         t = wp.tid()
         m = float(0.0)
         nfs = float(0.0)
         nliq = float(0.0)
         i = t
         while i < n:
+            if has_ghost != 0:
+                if ghost[i] != 0:
+                    i += nthreads
+                    continue
             d = dr[i]
             m = wp.max(m, wp.dot(d, d))
             if rows[phase[i]].kind == 0:
@@ -217,6 +223,7 @@ class ShiftPass:
         self.capacity = 0
         self._max_dr2 = wp.zeros(1, dtype=wp.float64, device=self.device)  # since the last pop_stats()
         self._counts = wp.zeros(2, dtype=wp.float64, device=self.device)  # (free-surface liquid, liquid), last apply
+        self._no_ghost = wp.zeros(1, dtype=wp.int32, device=self.device)
         self.applies = 0
 
     def _reserve(self, n: int) -> None:
@@ -249,20 +256,27 @@ class ShiftPass:
                   device=self.device)
         self._counts.zero_()  # device memset, no host sync
         nt = min(n, REDUCE_THREADS)
-        wp.launch(k.stats, nt, inputs=[self.dr, self.fs, state.phase, self.model.rows, n, nt],
+        ghost = getattr(state, "ghost", None)  # MPI state: halo copies are flagged
+        wp.launch(k.stats, nt, inputs=[self.dr, self.fs, state.phase, self.model.rows,
+                                       ghost if ghost is not None else self._no_ghost, int(ghost is not None), n, nt],
                   outputs=[self._max_dr2, self._counts], device=self.device)
         self.applies += 1
 
-    def stats(self) -> dict[str, float]:
+    def stats(self, allreduce: Callable | None = None) -> dict[str, float]:
         """free_surface_fraction (free-surface liquid / liquid, last apply), max_shift (m) and max_shift_dx
-        since the last pop_stats(), applies (count since construction). Reads the device (one sync)."""
+        since the last pop_stats(), applies (count since construction). Reads the device (one sync).
+        `allreduce(values, op)` (MPI runs) makes them global: counts summed, the shift the largest of any rank."""
         nfs, nliq = self._counts.numpy()
-        ms = float(np.sqrt(max(float(self._max_dr2.numpy()[0]), 0.0)))
+        m2 = float(self._max_dr2.numpy()[0])
+        if allreduce is not None:
+            nfs, nliq = allreduce(np.array([nfs, nliq]), "sum")
+            m2 = float(allreduce(m2, "max")[0])
+        ms = float(np.sqrt(max(m2, 0.0)))
         return {"free_surface_fraction": float(nfs / nliq) if nliq > 0 else 0.0, "max_shift": ms,
                 "max_shift_dx": ms / self.model.scene.dx, "applies": self.applies}
 
-    def pop_stats(self) -> dict[str, float]:
+    def pop_stats(self, allreduce: Callable | None = None) -> dict[str, float]:
         """stats(), then reset the running max shift."""
-        s = self.stats()
+        s = self.stats(allreduce)
         self._max_dr2.zero_()
         return s

@@ -80,6 +80,7 @@ from scourhpc.parallel.kernels import (
 from scourhpc.parallel.monitor import ParallelMonitor
 from scourhpc.phases import build_table
 from scourhpc.plan import plan_flags
+from scourhpc.recorders import OutputSchedule
 from scourhpc.scene import AXES, Scene, SceneError
 from scourhpc.solver import PassTimer, Solver, Unstable
 
@@ -806,35 +807,29 @@ class ParallelSolver(Solver):
         write = info.write if self.root else (lambda: None)
         write()
         rec = ParallelRecorders(self.model, run_dir, self)
-        out = s.output
-        events = {"gauge": 0.0, "snapshot": 0.0}
-        last = {"gauge": -math.inf, "snapshot": -math.inf}
-        profile_times = sorted(out.profile_times)
-        bar = Progress(end, enabled=progress and self.root, log_interval_s=out.log_interval)
+        sched = OutputSchedule(s.output, end)
+        shift_log: list[dict] = []
+        bar = Progress(end, enabled=progress and self.root, log_interval_s=s.output.log_interval)
         wall0 = time.perf_counter()
         status, diag = "completed", None
         mass0 = self._mass_by_phase()
 
         def record(final: bool = False) -> None:
-            nonlocal profile_times
             t = self.time
-            eps = 1e-9 * max(1.0, end)
-            if (t + eps >= events["gauge"] or final) and t > last["gauge"] + eps:
+            if sched.due("gauge", t, final):
                 with self._wall("record"):
                     rec.sample_gauges(t, self.state, self.cells.starts)
-                last["gauge"] = t
-                events["gauge"] = (math.floor(t / out.gauge_interval + 1e-6) + 1) * out.gauge_interval
-            while profile_times and t + eps >= profile_times[0]:
+            for _ in range(sched.profiles_due(t)):
                 with self._wall("record"):
                     rec.sample_profiles(t, self.state, self.cells.starts)
-                profile_times = profile_times[1:]
-            if (t + eps >= events["snapshot"] or final) and t > last["snapshot"] + eps:
+            if sched.due("snapshot", t, final):
                 self.write_snapshot(run_dir)
-                last["snapshot"] = t
-                events["snapshot"] = (math.floor(t / out.snapshot_interval + 1e-6) + 1) * out.snapshot_interval
                 rec.flush()
+                if getattr(self, "shifter", None) is not None:  # collective: all ranks record at the same times
+                    shift_log.append({"time": t, "step": self.step_count,
+                                      **self.shifter.pop_stats(self.comm.allreduce)})
                 info.update(steps=self.step_count, simulated_time=t, wall_time=time.perf_counter() - wall0,
-                            time_per_pass=dict(self.timer.total))
+                            time_per_pass=dict(self.timer.total), shifting=shift_log or None)
                 write()
 
         try:
@@ -842,11 +837,11 @@ class ParallelSolver(Solver):
             record()
             self.monitor.save_good()  # the initial state is the first good one
             while self.time < end * (1 - 1e-12):
-                nxt = min([events["gauge"], events["snapshot"], end] + profile_times[:1])
+                nxt = sched.next_time()
                 self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
                 if self.step_count % s.stability.check_every == 0:
                     self.check_stable()
-                if self.time + 1e-9 * max(1.0, end) >= nxt:
+                if sched.reached(self.time):
                     self.neighbours()
                     record()
                 bar.update(self.time, self.dt, self.step_count)

@@ -187,7 +187,11 @@ def test_dambreak_matches_one_rank(dambreak_runs, n):
         assert v <= TOL, (k, v)
     d = i["decomposition"]
     assert d["axis"] == "x" and len(d["cuts_final"]) == n - 1
-    assert d["halo_width"] == pytest.approx((2.0 * d["halo_depth"] + 0.25) * i["h"])
+    # 2h per chained pass + skin, plus (wall-velocity pass) the largest wall-mirror offset along x: the back
+    # wall's mirror points lie up to ~2.5 dx inside the fluid
+    reach = d["halo_mirror_reach"]
+    assert (reach > 1.5 * i["dx"]) if d["halo_mode"] == "deep" else reach >= 0.0
+    assert d["halo_width"] == pytest.approx((2.0 * d["halo_depth"] + 0.25) * i["h"] + reach)
     assert sum(d["particles_per_rank_final"]) == sum(i["particles"].values())
     assert all(h > 0 for h in d["halo_particles_per_rank"])
     for k in ("halo_pack", "halo_transfer", "halo_unpack", "migrate", "rates", "stress", "neighbours"):

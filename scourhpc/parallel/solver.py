@@ -14,7 +14,9 @@ need no copy here:
                             rates passes (a timer hook: the one point between those launches)
                   deep      halos k x 2h deep for the k neighbour passes of an evaluation: each pass eats 2h of
                             exactness, so the halo values the slab's particles read are exact without any
-                            exchange inside the evaluation (chosen automatically for passes we do not know)
+                            exchange inside the evaluation (chosen automatically for passes we do not know);
+                            the wall-velocity pass reads around mirror points, so the halo also adds the largest
+                            wall-mirror offset along the slab axis
   overlap       (SCOURHPC_HALO_OVERLAP=on) the corrector's refresh is posted non-blocking and the evaluation runs
                 on the whole rank while it travels (on CUDA the host waits in MPI while the device computes):
                 exact for every particle no stale halo value reaches through the chain of neighbour passes
@@ -228,7 +230,8 @@ class ParallelSolver(Solver):
         self.period = float(self.model.grid.period_x) if self.axis == 0 else 0.0
         self.extent = (float(scene.domain_min[self.axis]), float(scene.domain_max[self.axis]))
         self.halo_mode, self.halo_depth = self._halo_plan()
-        self.width = self.cfg.halo_width(scene, self.halo_depth)
+        self.mirror_reach = self._mirror_reach(particles)
+        self.width = self.cfg.halo_width(scene, self.halo_depth) + self.mirror_reach
         self.skin = self.cfg.halo_skin * scene.h
         self.state = ParallelState(self.model, self.particles, capacity=int(1.3 * self.particles.n) + 64)
         id_bits = max(1, int(particles.id.max()).bit_length()) if particles.n else 1
@@ -272,6 +275,14 @@ class ParallelSolver(Solver):
         if getattr(self, "shifter", None) is not None:
             depth = max(depth, SHIFT_DEPTH)
         return mode, depth
+
+    def _mirror_reach(self, particles: Particles) -> float:
+        """Extra halo depth for the wall-velocity pass: it reads 2h around a wall's mirror point, which lies up to
+        the largest mirror offset along the slab axis (walls facing the axis: end walls, obstacle faces) beyond
+        the wall, so a deep halo of 2h per pass alone would cut those reads short."""
+        if self.model.passes.wall_velocity is None or particles.mirror is None or not len(particles.mirror):
+            return 0.0
+        return float(np.max(np.abs(particles.mirror[:, self.axis]), initial=0.0))
 
     def _overlap_plan(self, particles: Particles) -> tuple[bool, str]:
         """Whether the corrector's refresh overlaps its evaluation, and why not where it does not."""
@@ -798,7 +809,8 @@ class ParallelSolver(Solver):
                                                                                        self.model.table.c0.tolist())),
             "status": "running", "end_time": end,
             "decomposition": {"axis": AXES[self.axis], "init": self.cfg.init, "cuts_initial": self.cuts.tolist(),
-                              "halo_width": self.width, "halo_mode": self.halo_mode,
+                              "halo_width": self.width, "halo_mirror_reach": self.mirror_reach,
+                              "halo_mode": self.halo_mode,
                               "halo_depth": self.halo_depth, "halo_overlap": self.overlap_note,
                               "balance_every": self.cfg.balance_every,
                               "balance_by": self.cfg.balance_by, "particles_per_rank_initial": counts0,

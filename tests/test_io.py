@@ -530,3 +530,32 @@ def test_progress_reads_the_clock_sparingly(monkeypatch: pytest.MonkeyPatch) -> 
     for step in range(10_000):
         prog.update(step * 1e-4, 1e-4, step)
     assert calls < 200
+
+
+def test_output_schedule_lands_on_every_output_time():
+    """recorders.OutputSchedule (shared by the serial and MPI loops): steps capped to the next output time land on
+    every gauge, snapshot and profile time exactly once, and the final record is taken once at the end."""
+    from types import SimpleNamespace
+
+    from scourhpc.recorders import OutputSchedule
+
+    out = SimpleNamespace(gauge_interval=0.1, snapshot_interval=0.25, profile_times=[0.3, 0.05])
+    sched = OutputSchedule(out, end=0.5)
+    t, seen = 0.0, {"gauge": [], "snapshot": [], "profile": []}
+
+    def record(final=False):
+        for kind in ("gauge", "snapshot"):
+            if sched.due(kind, t, final):
+                seen[kind].append(round(t, 12))
+        seen["profile"] += [round(t, 12)] * sched.profiles_due(t)
+
+    record()
+    while t < 0.5 * (1 - 1e-12):
+        nxt = sched.next_time()
+        t += min(0.03, nxt - t)  # a step capped to the next output time
+        if sched.reached(t):
+            record()
+    record(final=True)  # already recorded at t = end: nothing twice
+    assert seen["gauge"] == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
+    assert seen["snapshot"] == [0.0, 0.25, 0.5]
+    assert seen["profile"] == [0.05, 0.3]

@@ -7,7 +7,8 @@ start-up time rho H^2 / mu_B is 0.1 s). The channel is periodic in x, so its len
 solution: it is cut to --length particle columns (default 16 = 5.3 h at h = 1.5 dx) to make H/40 affordable on a
 CPU. Reported per case: the L2 error of the particle velocities against Bingham (FORMULAS.md section 2), against
 the exact steady profile of the regularised model itself (eq. 3.35 with this m, a float64 1-D solve: what the SPH
-can converge to), the plug speed over u_p, the time step and the wall time. Prints a table, writes
+can converge to), the plug speed over u_p, the largest cross-channel speed over u_p (0 when exact), the time step
+and the wall time. Prints a table, writes
 poiseuille.json under --out.
 """
 
@@ -78,7 +79,10 @@ def measure(n: int, m: float, end: float, columns: int, device: str, out: Path) 
     return {"N": n, "dx": H / n, "m": m, "particles": int(s.state.n), "steps": info["steps"], "end_time": end,
             "dt_mean": end / max(info["steps"], 1), "wall_s": wall, "l2_bingham": l2(ub), "l2_model": l2(um),
             "model_vs_bingham": float(np.sqrt(np.mean((um - ub) ** 2)) / np.sqrt(np.mean(ub**2))),
-            "plug_over_up": float(u[plug].mean() / bingham(np.zeros(1))[0]), "status": info["status"],
+            "plug_over_up": float(u[plug].mean() / bingham(np.zeros(1))[0]),
+            # cross-channel speed: 0 in the exact solution; large values mean the particles lost their order
+            "cross_max_over_up": float(np.abs(h["velocity"][fl, 1]).max() / bingham(np.zeros(1))[0]),
+            "status": info["status"],
             "device": device, "date": time.strftime("%Y-%m-%d")}
 
 
@@ -101,6 +105,7 @@ def main() -> None:
         print(f"H/{r['N']:<3d} m={r['m']:<5g} N={r['particles']:5d} steps={r['steps']:7d} dt={r['dt_mean']:.2e} "
               f"L2 Bingham {100 * r['l2_bingham']:.2f}%  L2 model {100 * r['l2_model']:.2f}%  "
               f"(model vs Bingham {100 * r['model_vs_bingham']:.2f}%)  plug {r['plug_over_up']:.3f} u_p  "
+              f"max|v| {r['cross_max_over_up']:.2e} u_p  "
               f"{r['wall_s']:.0f} s", flush=True)
     print(f"-> {out / 'poiseuille.json'}")
 

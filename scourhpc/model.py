@@ -112,7 +112,7 @@ class State:
     """Rank-local particle arrays on the device (SoA). Working arrays pack what the interaction loops read
     together: pos = (x, y, z relative to the grid origin, rho), vel = (u, v, w, p)."""
 
-    FIELDS = ("posd", "pos", "vel", "phase", "id", "yielded", "mirror")
+    FIELDS = ("posd", "rhod", "pos", "vel", "phase", "id", "yielded", "mirror")
 
     @property
     def fields(self) -> tuple[str, ...]:
@@ -136,6 +136,10 @@ class State:
         self.phase, self.id = mk(wp.int32), mk(wp.int32)
         self.mirror = mk(wp.vec3)
         self.posd0, self.velrho0 = mk(wp.vec3d), mk(wp.vec4)
+        # float64 master copy of the density (pos.w is its float32 working copy): with the small time steps of
+        # viscous or sediment flows, dt * drho falls below half a float32 ulp of rho ~ 1000 (6e-5 kg/m^3) and a
+        # float32 sum would drop it, switching the continuity equation off for slow compressions
+        self.rhod, self.rhod0 = mk(wp.float64), mk(wp.float64)
         self.acc, self.drho = mk(wp.vec3), mk(float)
         lam = self.model.plan.laminar
         one = lambda dt: wp.zeros(1, dtype=dt, device=d)  # noqa: E731 - placeholder for an absent effect's field
@@ -162,6 +166,7 @@ class State:
         rel = x - m.origin
         pres = m.table.pressure(p.density, p.phase)
         self.posd.assign(np.pad(x, ((0, self.capacity - n), (0, 0))))
+        self.rhod.assign(np.pad(np.asarray(p.density, np.float64), (0, self.capacity - n)))
         self.pos.assign(np.pad(np.c_[rel, p.density].astype(np.float32), ((0, self.capacity - n), (0, 0))))
         self.vel.assign(np.pad(np.c_[u, pres].astype(np.float32), ((0, self.capacity - n), (0, 0))))
         self.phase.assign(np.pad(p.phase.astype(np.int32), (0, self.capacity - n)))
@@ -183,12 +188,11 @@ class State:
     def host(self) -> dict[str, np.ndarray]:
         """Particle fields on the host (float64 positions, absolute coordinates)."""
         n, dim = self.n, self.model.scene.dim
-        pos = self.pos.numpy()[:n]
         vel = self.vel.numpy()[:n]
         out = {
             "position": self.posd.numpy()[:n, :dim],
             "velocity": vel[:, :dim].astype(np.float64),
-            "density": pos[:, 3].astype(np.float64),
+            "density": self.rhod.numpy()[:n],
             "pressure": vel[:, 3].astype(np.float64),
             "phase": self.phase.numpy()[:n],
             "id": self.id.numpy()[:n],

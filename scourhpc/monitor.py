@@ -27,7 +27,6 @@ class Unstable(RuntimeError):
         self.diagnostic = diagnostic
 
 
-GOOD_FIELDS = ("posd", "pos", "vel", "phase", "id", "yielded", "mirror")
 REDUCE_OPS = ("sum", "max", "sum", "max", "sum", "sum", "sum")  # how each output of the `diagnostics` kernel combines
 WORST = 10  # particles named in a diagnostic
 
@@ -200,7 +199,7 @@ class Monitor:
 
     # ------------------------------------------------------------------------------------------ last good
     def _fields(self) -> tuple[str, ...]:
-        return GOOD_FIELDS + (("ghost",) if hasattr(self.solver.state, "ghost") else ())
+        return tuple(self.solver.state.fields)  # every array that travels with the particles (ghost flags too)
 
     def save_good(self) -> None:
         s = self.solver

@@ -84,6 +84,7 @@ def test_monitor_internal_energy_matches_quadrature():
     rng = np.random.default_rng(3)
     pos[: st.n, 3] *= 1.0 + rng.uniform(-3e-3, 3e-3, st.n)
     st.pos.assign(pos)
+    st.rhod.assign(pos[:, 3].astype(np.float64))  # the float64 master copy the host fields read
     got = s.monitor.reduce()["internal_energy"]
     h = st.host()
     mob = t.mobile[h["phase"]] > 0.5

@@ -9,5 +9,6 @@ import warp as wp
 
 
 @wp.func
-def dbc_density(rho: float, rho_min: float) -> float:
-    return wp.max(rho, rho_min)
+def dbc_density(rho: wp.float64, rho_min: float) -> wp.float64:
+    """The floor on the integrator's float64 density (kernels/integrate.py)."""
+    return wp.max(rho, wp.float64(rho_min))

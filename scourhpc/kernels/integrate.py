@@ -5,10 +5,12 @@
               r^{n+1} = r^n + dt (u^n + dt/2 F^{n+1/2})
 
 Positions are integrated in float64 (`posd`, absolute) and copied to the float32 working positions relative to
-the grid origin, so a flume 30 m from the origin keeps its sub-micron steps. Walls (mobile = 0) keep their
-prescribed velocity and position; their density is floored at rho0 (DBC). Unyielded sediment (yielded = 0 in a
-sediment row) does not deform (section 3.4.3: du/dt = 0): it moves as a rigid plug at the velocity the plug pass
-gives it (kernels/interactions.py plug_velocity) — the same mobility factor, from the table and the flag.
+the grid origin, so a flume 30 m from the origin keeps its sub-micron steps. Densities too (`rhod`): a float32
+rho ~ 1000 kg/m^3 drops increments below 3e-5 kg/m^3, which the viscous time steps of sediment flows produce.
+Walls (mobile = 0) keep their prescribed velocity and position; their density is floored at rho0 (DBC).
+Unyielded sediment (yielded = 0 in a sediment row) does not deform (section 3.4.3: du/dt = 0): it moves as a
+rigid plug at the velocity the plug pass gives it (kernels/interactions.py plug_velocity) — the same mobility
+factor, from the table and the flag.
 """
 
 from __future__ import annotations
@@ -21,8 +23,11 @@ from scourhpc.kernels.interactions import PhaseRow
 
 
 @wp.func
-def store(i: int, x: wp.vec3d, u: wp.vec3, rho: float, row: PhaseRow, origin: wp.vec3d, period_x: float,
-          posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4)):
+def store(i: int, x: wp.vec3d, u: wp.vec3, rho_d: wp.float64, row: PhaseRow, origin: wp.vec3d, period_x: float,
+          posd: wp.array(dtype=wp.vec3d), rhod: wp.array(dtype=wp.float64), pos: wp.array(dtype=wp.vec4),
+          vel: wp.array(dtype=wp.vec4)):
+    rhod[i] = rho_d
+    rho = float(rho_d)
     rel = x - origin
     if period_x > 0.0:
         px = wp.float64(period_x)
@@ -61,22 +66,24 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
               plug_on: int, dt: float, origin: wp.vec3d,
-              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
+              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4),
+              rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
     row = rows[phase[i]]
     mob = mobility(row, yielded[i])
     x0 = posd[i]
     v4 = vel[i]
     u0 = wp.vec3(v4[0], v4[1], v4[2])
-    r0 = pos[i][3]
+    r0 = rhod[i]
     posd0[i] = x0
-    velrho0[i] = wp.vec4(u0[0], u0[1], u0[2], r0)
+    rhod0[i] = r0
+    velrho0[i] = wp.vec4(u0[0], u0[1], u0[2], float(r0))
     half = 0.5 * dt
     up = plug(uvisc, i, plug_on, row, mob)
     u = velocity(u0, half * acc[i], row, mob, up)
-    rho = dbc_density(r0 + half * drho[i], row.rho_min)
+    rho = dbc_density(r0 + wp.float64(half * drho[i]), row.rho_min)
     x = x0 + wp.vec3d(half * (mob * u0 + (row.mobile - mob) * up))
-    store(i, x, u, rho, row, origin, period_x, posd, pos, vel)
+    store(i, x, u, rho, row, origin, period_x, posd, rhod, pos, vel)
 
 
 @wp.kernel
@@ -84,7 +91,8 @@ def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
               plug_on: int, dt: float, origin: wp.vec3d,
-              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4)):
+              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4),
+              rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
     row = rows[phase[i]]
     s = velrho0[i]
@@ -94,6 +102,6 @@ def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     u_half = u0 + (0.5 * dt) * a
     up = plug(uvisc, i, plug_on, row, mob)
     u = velocity(u0, dt * a, row, mob, up)
-    rho = dbc_density(s[3] + dt * drho[i], row.rho_min)
+    rho = dbc_density(rhod0[i] + wp.float64(dt * drho[i]), row.rho_min)
     x = posd0[i] + wp.vec3d(dt * (mob * u_half + (row.mobile - mob) * up))  # walls do not move
-    store(i, x, u, rho, row, origin, period_x, posd, pos, vel)
+    store(i, x, u, rho, row, origin, period_x, posd, rhod, pos, vel)

@@ -51,7 +51,7 @@ def model_profile(y: np.ndarray, m: float) -> np.ndarray:
     return np.interp(np.abs(y), yy, u)
 
 
-def scene_for(n: int, m: float, end: float, columns: int):
+def scene_for(n: int, m: float, end: float, columns: int, c0: float | None = None):
     d = load_scene_dict("poiseuille_bingham2d")
     dx = H / n
     L = columns * dx
@@ -61,12 +61,14 @@ def scene_for(n: int, m: float, end: float, columns: int):
     d["walls"][0]["max"][0] = L
     d["probes"][0]["position"][0] = 0.5 * L
     d["phases"]["slurry"]["hbp_m"] = m
+    if c0 is not None:
+        d["phases"]["slurry"]["c0"] = c0
     d["output"]["snapshot_interval"] = end
     return validate(d)
 
 
-def measure(n: int, m: float, end: float, columns: int, device: str, out: Path) -> dict:
-    s = Solver(scene_for(n, m, end, columns), device)
+def measure(n: int, m: float, end: float, columns: int, device: str, out: Path, c0: float | None = None) -> dict:
+    s = Solver(scene_for(n, m, end, columns, c0), device)
     t0 = time.perf_counter()
     info = s.run(out / f"poiseuille_H{n}_m{m:g}", progress=False)
     wall = time.perf_counter() - t0
@@ -76,7 +78,8 @@ def measure(n: int, m: float, end: float, columns: int, device: str, out: Path) 
     ub, um = bingham(y), model_profile(y, m)
     l2 = lambda ref: float(np.sqrt(np.mean((u - ref) ** 2)) / np.sqrt(np.mean(ref**2)))  # noqa: E731
     plug = np.abs(y) < 0.002
-    return {"N": n, "dx": H / n, "m": m, "particles": int(s.state.n), "steps": info["steps"], "end_time": end,
+    return {"N": n, "dx": H / n, "m": m, "c0": s.model.table.c0.tolist()[0], "particles": int(s.state.n),
+            "steps": info["steps"], "end_time": end,
             "dt_mean": end / max(info["steps"], 1), "wall_s": wall, "l2_bingham": l2(ub), "l2_model": l2(um),
             "model_vs_bingham": float(np.sqrt(np.mean((um - ub) ** 2)) / np.sqrt(np.mean(ub**2))),
             "plug_over_up": float(u[plug].mean() / bingham(np.zeros(1))[0]),
@@ -91,6 +94,7 @@ def main() -> None:
     ap.add_argument("--cases", nargs="+", default=["40:30", "20:100"], help="N:m pairs (dx = H/N, HBP m [s])")
     ap.add_argument("--end", type=float, default=0.5)
     ap.add_argument("--length", type=int, default=16, help="channel length in particle columns (periodic)")
+    ap.add_argument("--c0", type=float, default=None, help="override the scene's sound speed [m/s]")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default=os.environ.get("OUT", "workflows/bench/results"))
     a = ap.parse_args()
@@ -99,10 +103,11 @@ def main() -> None:
     rows = []
     for c in a.cases:
         n, m = c.split(":")
-        rows.append(measure(int(n), float(m), a.end, a.length, a.device, out))
+        rows.append(measure(int(n), float(m), a.end, a.length, a.device, out, a.c0))
         (out / "poiseuille.json").write_text(json.dumps(rows, indent=2) + "\n")  # each case as it finishes
         r = rows[-1]
-        print(f"H/{r['N']:<3d} m={r['m']:<5g} N={r['particles']:5d} steps={r['steps']:7d} dt={r['dt_mean']:.2e} "
+        print(f"H/{r['N']:<3d} m={r['m']:<5g} c0={r['c0']:<4g} N={r['particles']:5d} steps={r['steps']:7d} "
+              f"dt={r['dt_mean']:.2e} "
               f"L2 Bingham {100 * r['l2_bingham']:.2f}%  L2 model {100 * r['l2_model']:.2f}%  "
               f"(model vs Bingham {100 * r['model_vs_bingham']:.2f}%)  plug {r['plug_over_up']:.3f} u_p  "
               f"max|v| {r['cross_max_over_up']:.2e} u_p  "

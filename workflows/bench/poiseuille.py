@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scourhpc.scene import load_scene_dict, validate
+from scourhpc.scene import apply_overrides, load_scene_dict, validate
 from scourhpc.solver import Solver
 
 H, G, MU, TAU0 = 0.01, 200.0, 1.0, 0.6  # the scene's half-width [m], rho g_x [Pa/m], mu_B [Pa s], tau0 [Pa]
@@ -51,7 +51,7 @@ def model_profile(y: np.ndarray, m: float) -> np.ndarray:
     return np.interp(np.abs(y), yy, u)
 
 
-def scene_for(n: int, m: float, end: float, columns: int, c0: float | None = None):
+def scene_for(n: int, m: float, end: float, columns: int, c0: float | None = None, sets: list[str] | None = None):
     d = load_scene_dict("poiseuille_bingham2d")
     dx = H / n
     L = columns * dx
@@ -64,11 +64,12 @@ def scene_for(n: int, m: float, end: float, columns: int, c0: float | None = Non
     if c0 is not None:
         d["phases"]["slurry"]["c0"] = c0
     d["output"]["snapshot_interval"] = end
-    return validate(d)
+    return validate(apply_overrides(d, sets or []))
 
 
-def measure(n: int, m: float, end: float, columns: int, device: str, out: Path, c0: float | None = None) -> dict:
-    s = Solver(scene_for(n, m, end, columns, c0), device)
+def measure(n: int, m: float, end: float, columns: int, device: str, out: Path, c0: float | None = None,
+            sets: list[str] | None = None) -> dict:
+    s = Solver(scene_for(n, m, end, columns, c0, sets), device)
     t0 = time.perf_counter()
     info = s.run(out / f"poiseuille_H{n}_m{m:g}", progress=False)
     wall = time.perf_counter() - t0
@@ -95,6 +96,7 @@ def main() -> None:
     ap.add_argument("--end", type=float, default=0.5)
     ap.add_argument("--length", type=int, default=16, help="channel length in particle columns (periodic)")
     ap.add_argument("--c0", type=float, default=None, help="override the scene's sound speed [m/s]")
+    ap.add_argument("--set", dest="sets", action="append", default=[], help="scene override KEY=VALUE")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default=os.environ.get("OUT", "workflows/bench/results"))
     a = ap.parse_args()
@@ -103,7 +105,8 @@ def main() -> None:
     rows = []
     for c in a.cases:
         n, m = c.split(":")
-        rows.append(measure(int(n), float(m), a.end, a.length, a.device, out, a.c0))
+        rows.append(measure(int(n), float(m), a.end, a.length, a.device, out, a.c0, a.sets))
+        rows[-1]["sets"] = a.sets
         (out / "poiseuille.json").write_text(json.dumps(rows, indent=2) + "\n")  # each case as it finishes
         r = rows[-1]
         print(f"H/{r['N']:<3d} m={r['m']:<5g} c0={r['c0']:<4g} N={r['particles']:5d} steps={r['steps']:7d} "

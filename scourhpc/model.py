@@ -135,7 +135,7 @@ class State:
         self.posd, self.pos, self.vel = mk(wp.vec3d), mk(wp.vec4), mk(wp.vec4)
         self.phase, self.id = mk(wp.int32), mk(wp.int32)
         self.mirror = mk(wp.vec3)
-        self.posd0, self.velrho0 = mk(wp.vec3d), mk(wp.vec4)
+        self.posd0, self.vel0 = mk(wp.vec3d), mk(wp.vec3)  # the step-start copies the corrector reads
         # float64 master copy of the density (pos.w is its float32 working copy): with the small time steps of
         # viscous or sediment flows, dt * drho falls below half a float32 ulp of rho ~ 1000 (6e-5 kg/m^3) and a
         # float32 sum would drop it, switching the continuity equation off for slow compressions

@@ -66,7 +66,7 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
               plug_on: int, dt: float, origin: wp.vec3d,
-              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4),
+              period_x: float, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
               rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
     row = rows[phase[i]]
@@ -77,7 +77,7 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     r0 = rhod[i]
     posd0[i] = x0
     rhod0[i] = r0
-    velrho0[i] = wp.vec4(u0[0], u0[1], u0[2], float(r0))
+    vel0[i] = u0
     half = 0.5 * dt
     up = plug(uvisc, i, plug_on, row, mob)
     u = velocity(u0, half * acc[i], row, mob, up)
@@ -91,12 +91,11 @@ def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
               plug_on: int, dt: float, origin: wp.vec3d,
-              period_x: float, posd0: wp.array(dtype=wp.vec3d), velrho0: wp.array(dtype=wp.vec4),
+              period_x: float, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
               rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
     row = rows[phase[i]]
-    s = velrho0[i]
-    u0 = wp.vec3(s[0], s[1], s[2])
+    u0 = vel0[i]
     mob = mobility(row, yielded[i])
     a = acc[i]
     u_half = u0 + (0.5 * dt) * a

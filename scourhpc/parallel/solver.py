@@ -95,7 +95,7 @@ POST_STRESS_FIELDS = ("tau_a", "tau_b", "yielded", "conc")
 REFRESH_FIELDS = ("pos", "vel", "yielded", "acc")
 # per-particle fields no evaluation reads or writes (the integrator's, the sort's, the decomposition's): left out
 # of the overlap band's copy
-NOT_EVALUATED = ("posd", "posd0", "rhod", "rhod0", "velrho0", "id", "ghost")
+NOT_EVALUATED = ("posd", "posd0", "rhod", "rhod0", "vel0", "id", "ghost")
 DT_LIMITS = ("force", "sound", "viscous", "output time")
 SHIFT_DEPTH = 2  # the shifting pass: concentration, then its gradient, both over neighbours
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")

@@ -1,5 +1,12 @@
 """The time loop: neighbours -> passes (from the effect plan) -> predictor-corrector -> dt, with recorders,
-snapshots, run.json and the stability monitor. One host read per step (the time step, eq. 3.9)."""
+snapshots, run.json and the stability monitor. One host read per step (the time step, eq. 3.9) — or, between
+output times, none: `device steps` take dt on the device (kernels/reduce.py select_dt) and run as a captured
+graph of two steps, replayed in chunks with one host read per chunk. Small scenes (sediment, 1e4-1e5 particles,
+1e5-1e6 steps) are launch-bound on a GPU: the graph removes the per-launch host cost and the per-step sync.
+
+  SCOURHPC_DEVICE_STEPS   auto (default: plain on CUDA, off on CPU) | graph (CUDA; plain on a CPU) |
+                          plain (device dt, no capture) | off
+"""
 
 from __future__ import annotations
 
@@ -16,12 +23,14 @@ from scourhpc.build import build_particles
 from scourhpc.io import Progress, RunInfo, versions, write_snapshot
 from scourhpc.kernels.integrate import corrector, predictor
 from scourhpc.kernels.neighbours import CellList
-from scourhpc.kernels.reduce import REDUCE_THREADS, max_force
+from scourhpc.kernels.reduce import DT_CODES, REDUCE_THREADS, max_force, select_dt
 from scourhpc.model import Model, State
 from scourhpc.monitor import Monitor, Unstable
 from scourhpc.plan import plan_flags
 from scourhpc.recorders import OutputSchedule, Recorders
 from scourhpc.scene import Scene
+
+MAX_PAIRS = 32  # device steps between host reads: at most 64
 
 
 class PassTimer:
@@ -82,6 +91,16 @@ class Solver:
         self.dt_limit = ""
         self.timer = PassTimer(device)
         self._fmax = wp.zeros(3, dtype=float, device=device)
+        self._dt_dev = wp.zeros(1, dtype=float, device=device)  # the dt the integrator reads
+        self._clock = wp.zeros(7, dtype=wp.float64, device=device)  # select_dt's [time, t_next, min dt, ...]
+        self._graphs: dict[tuple, object] = {}
+        self.device_steps = os.environ.get("SCOURHPC_DEVICE_STEPS", "auto").strip().lower()
+        if self.device_steps not in ("auto", "graph", "plain", "off"):
+            raise ValueError("SCOURHPC_DEVICE_STEPS must be auto, graph, plain or off")
+        if self.device_steps == "auto":
+            self.device_steps = "plain" if str(device).startswith("cuda") else "off"
+        if self.device_steps == "graph" and not str(device).startswith("cuda"):
+            self.device_steps = "plain"  # Warp's CPU graphs do not replay the host-side radix sort of a step
         self.monitor = Monitor(self)
         self.bad_state = False
         self.collective_checks = False  # the MPI solver runs the per-step checks after its reductions
@@ -123,14 +142,20 @@ class Solver:
                                                                m.rows, st.yielded], outputs=[st.uvisc],
                           device=self.device)
 
-    def compute_dt(self, t_cap: float = math.inf) -> float:
+    def _max_force(self) -> int:
+        """Launch the eq. 3.9 maxima into _fmax; returns how many particles report a viscosity (0: none)."""
         m, st = self.model, self.state
+        self._fmax.zero_()
+        nt = min(st.n, REDUCE_THREADS)
+        n_nu = st.n if m.passes.stress is not None else 0
+        wp.launch(max_force, nt, inputs=[st.acc, st.phase, m.rows, st.nu_dt, st.pos, st.vel, st.n, n_nu, nt],
+                  outputs=[self._fmax], device=self.device)
+        return n_nu
+
+    def compute_dt(self, t_cap: float = math.inf) -> float:
+        m = self.model
         with self.timer("dt"):
-            self._fmax.zero_()
-            nt = min(st.n, REDUCE_THREADS)
-            n_nu = st.n if m.passes.stress is not None else 0
-            wp.launch(max_force, nt, inputs=[st.acc, st.phase, m.rows, st.nu_dt, st.pos, st.vel, st.n, n_nu, nt],
-                      outputs=[self._fmax], device=self.device)
+            n_nu = self._max_force()
             fm = self._fmax.numpy()
             f_max = math.sqrt(float(fm[0]))
         self.bad_state = bool(fm[2] > 0)
@@ -146,21 +171,38 @@ class Solver:
             dt, self.dt_limit = t_cap, "output time"
         return dt
 
-    def step(self, t_cap: float = math.inf) -> float:
+    def _advance(self, t_cap: float, on_device: bool) -> float:
+        """Neighbours, both evaluations and the predictor-corrector of one step. The dt comes from the host
+        (compute_dt: one read) or, `on_device`, from select_dt without any host read (returns nan then)."""
         m, st = self.model, self.state
         self.neighbours()
         self._decide_yield = False
         self.rates()
-        dt = self.compute_dt(t_cap)
+        if on_device:
+            with self.timer("dt"):
+                n_nu = self._max_force()
+                s = self.scene
+                wp.launch(select_dt, 1, inputs=[self._fmax, s.h, s.courant, s.viscous_number, m.c_max, m.nu_max,
+                                                int(n_nu > 0)], outputs=[self._dt_dev, self._clock],
+                          device=self.device)
+            dt = math.nan
+        else:
+            dt = self.compute_dt(t_cap)
+            self._dt_dev.fill_(dt)
         args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, st.yielded, st.uvisc,
-                int(m.passes.plug_velocity is not None), dt, wp.vec3d(*m.origin), m.grid.period_x, st.posd0,
-                st.vel0, st.rhod, st.rhod0]
+                int(m.passes.plug_velocity is not None), self._dt_dev, wp.vec3d(*m.origin), m.grid.period_x,
+                st.posd0, st.vel0, st.rhod, st.rhod0]
         with self.timer("integrate"):
             wp.launch(predictor, st.n, inputs=args, device=self.device)
         self._decide_yield = True
         self.rates()
         with self.timer("integrate"):
             wp.launch(corrector, st.n, inputs=args, device=self.device)
+        return dt
+
+    def step(self, t_cap: float = math.inf) -> float:
+        dt = self._advance(t_cap, on_device=False)
+        st = self.state
         if self.shifter is not None:
             with self.timer("shifting"):
                 self.shifter.apply(st, self.cells, dt)
@@ -170,6 +212,65 @@ class Solver:
         if self._fault is not None:
             self._inject_fault()
         return dt
+
+    # ------------------------------------------------------------------------- steps without a host read
+    def device_pairs(self, t_next: float, steps_left: int) -> int:
+        """How many pairs of device steps to take now: as many as surely end before t_next — no step is longer
+        than the sound limit Co h / c_max of eq. 3.9, whatever the other limits do — and within `steps_left`;
+        0 means take host steps (they land on t_next exactly)."""
+        if self.device_steps == "off" or self.shifter is not None or self._fault is not None:
+            return 0
+        room = 0.98 * (t_next - self.time) / (self.scene.courant * self.scene.h / self.model.c_max)
+        return max(int(min(room, steps_left, 2 * MAX_PAIRS)) // 2, 0)
+
+    def advance_on_device(self, pairs: int, t_next: float) -> None:
+        """2 x `pairs` steps with dt from the device and one host read at the end (module docstring)."""
+        self._clock.assign(np.array([self.time, t_next, math.inf, 0.0, self.dt, 0.0, 0.0]))
+        t0 = time.perf_counter()
+        enabled, self.timer.enabled = self.timer.enabled, False  # no events inside a graph
+        try:
+            if self.device_steps == "graph":
+                graph = self._graph()
+                for _ in range(pairs):
+                    wp.capture_launch(graph)
+            else:
+                for _ in range(2 * pairs):
+                    self._advance(math.inf, on_device=True)
+            c = self._clock.numpy()
+        finally:
+            self.timer.enabled = enabled
+        self.timer.total["device_steps"] += time.perf_counter() - t0
+        self.time, self.dt = float(c[0]), float(c[4])
+        self.step_count += 2 * pairs
+        self.dt_limit = DT_CODES[int(c[5])]
+        self.bad_state = bool(c[3] > 0)
+        if self.bad_state:
+            self.monitor.check(final=True)  # raises non_finite, naming the particles
+        if math.isfinite(c[2]):
+            self.monitor.check_dt(float(c[2]), DT_CODES[int(c[6])])
+
+    def _buffers(self) -> tuple:
+        """What a captured graph is bound to: the particle count and every buffer a step reads or swaps."""
+        st, c = self.state, self.cells
+        ptrs = [getattr(st, f).ptr for f in st.fields] + [a.ptr for a in st.spare.values()]
+        ptrs += [st.yielded.ptr, st.yield_next.ptr, c.keys.ptr, c.order.ptr, c.starts.ptr]
+        return (st.n, *ptrs)
+
+    def _graph(self):
+        """The captured pair of steps for the current buffers (a step swaps its double buffers: two steps put
+        every one back, so a pair replays; an odd host step in between selects the other parity's graph)."""
+        key = self._buffers()
+        graph = self._graphs.get(key)
+        if graph is None:
+            if len(self._graphs) >= 4:  # the particle count changed (outflow): old graphs are stale
+                self._graphs.clear()
+            with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:  # loaded by host steps
+                self._advance(math.inf, on_device=True)
+                self._advance(math.inf, on_device=True)
+            if self._buffers() != key:
+                raise RuntimeError("a captured pair of steps must leave every buffer where it found it")
+            graph = self._graphs[key] = cap.graph
+        return graph
 
     # ---------------------------------------------------------------------------------------- monitor
     def diagnostics(self) -> dict[str, float]:
@@ -237,11 +338,18 @@ class Solver:
             self.neighbours()
             record()
             self.monitor.save_good()  # the initial state is the first good one
+            every = s.stability.check_every
+            next_check = every
             while self.time < end * (1 - 1e-12):
                 nxt = sched.next_time()
-                self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
-                if self.step_count % s.stability.check_every == 0:
+                pairs = self.device_pairs(nxt, next_check - self.step_count)
+                if pairs:
+                    self.advance_on_device(pairs, nxt)
+                else:
+                    self.step(t_cap=max(nxt - self.time, 0.0) if nxt > self.time else math.inf)
+                if self.step_count >= next_check:
                     self.check_stable()
+                    next_check = (self.step_count // every + 1) * every
                 if sched.reached(self.time):
                     self.neighbours()  # recorders search cells of the current positions
                     record()

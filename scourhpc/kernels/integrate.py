@@ -11,6 +11,8 @@ Walls (mobile = 0) keep their prescribed velocity and position; their density is
 Unyielded sediment (yielded = 0 in a sediment row) does not deform (section 3.4.3: du/dt = 0): it moves as a
 rigid plug at the velocity the plug pass gives it (kernels/interactions.py plug_velocity) — the same mobility
 factor, from the table and the flag.
+The step dt is read from a one-element device array (set by the host, or by reduce.select_dt in the steps that
+run without a host read), so a captured CUDA graph of steps replays with each step's own dt.
 """
 
 from __future__ import annotations
@@ -65,10 +67,11 @@ def plug(uvisc: wp.array(dtype=wp.vec3), i: int, plug_on: int, row: PhaseRow, mo
 def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
-              plug_on: int, dt: float, origin: wp.vec3d,
+              plug_on: int, dts: wp.array(dtype=float), origin: wp.vec3d,
               period_x: float, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
               rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
+    dt = dts[0]
     row = rows[phase[i]]
     mob = mobility(row, yielded[i])
     x0 = posd[i]
@@ -90,10 +93,11 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
 def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
-              plug_on: int, dt: float, origin: wp.vec3d,
+              plug_on: int, dts: wp.array(dtype=float), origin: wp.vec3d,
               period_x: float, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
               rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
+    dt = dts[0]
     row = rows[phase[i]]
     u0 = vel0[i]
     mob = mobility(row, yielded[i])

@@ -88,3 +88,46 @@ def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), posd
     wp.atomic_add(out, 4, pe)
     wp.atomic_add(out, 5, wp.float64(outside))
     wp.atomic_add(out, 6, ei)
+
+
+# limit codes of `select_dt` (the keys of Model.dt_limits, eq. 3.9), and the output-time cap
+DT_CODES = ("force", "sound", "viscous", "output time")
+
+
+@wp.kernel
+def select_dt(fmax: wp.array(dtype=float), h: wp.float64, courant: wp.float64, viscous_number: wp.float64,
+              c_max: wp.float64, nu_static: wp.float64, measured_nu: int, dts: wp.array(dtype=float),
+              clock: wp.array(dtype=wp.float64)):
+    """The time step of eq. 3.9 on the device (Model.dt_limits, in the same float64 arithmetic), for steps that
+    run without a host read: dts[0] = dt; clock = [time, next output time, smallest dt, non-finite count,
+    dt, limit code (DT_CODES), limit code of the smallest dt]. The step is capped to land on the next output
+    time (a safety net: the solver's chunks end before it), and the time advances."""
+    f = wp.sqrt(wp.float64(fmax[0]))
+    dt = courant * h / c_max
+    code = 1.0
+    if f > wp.float64(0.0):
+        d = courant * wp.sqrt(h / f)
+        if d < dt:
+            dt = d
+            code = 0.0
+    nu = nu_static
+    if measured_nu != 0:
+        nu = wp.float64(fmax[1])
+    if nu > wp.float64(0.0):
+        d = viscous_number * h * h / nu
+        if d < dt:
+            dt = d
+            code = 2.0
+    rest = clock[1] - clock[0]
+    if rest < dt:
+        dt = wp.max(rest, wp.float64(0.0))
+        code = 3.0
+    d32 = float(dt)
+    dts[0] = d32
+    clock[0] = clock[0] + wp.float64(d32)
+    if code < 2.5 and wp.float64(d32) < clock[2]:
+        clock[2] = wp.float64(d32)
+        clock[6] = wp.float64(code)
+    clock[3] = clock[3] + wp.float64(fmax[2])
+    clock[4] = wp.float64(d32)
+    clock[5] = wp.float64(code)

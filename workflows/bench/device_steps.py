@@ -60,10 +60,14 @@ def main() -> None:
     for case in a.cases:
         key, dx, end = case.split(":")
         name = SCENES[key]
-        run_once(name, float(dx), min(float(end), 20 * float(dx) ** 2), a.device, a.modes[-1])  # compile, warm
+        run_once(name, float(dx), min(float(end), 20 * float(dx) ** 2), a.device, a.modes[0])  # compile, warm
         ref = None
         for mode in a.modes:
-            row, x = run_once(name, float(dx), float(end), a.device, mode)
+            try:
+                row, x = run_once(name, float(dx), float(end), a.device, mode)
+            except Exception as e:  # a mode that fails on this device is reported, the others still run
+                print(json.dumps({"scene": name, "mode": mode, "error": repr(e)}), flush=True)
+                continue
             if ref is None:
                 ref = x
             row["max_position_difference_m"] = float(np.max(np.abs(x - ref))) if x.shape == ref.shape else None

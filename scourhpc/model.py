@@ -39,6 +39,7 @@ class Model:
         sim.gravity = wp.vec3(*g)
         sim.cs_delta2 = (ph.les_cs * scene.dx) ** 2
         sim.hold_len = 0.5 * h
+        sim.p_back = ph.background_pressure
         self.sim = sim
         self.grid, self.grid_shape, self.origin = make_grid(scene)
         t = self.table

@@ -28,6 +28,7 @@ class Plan:
     seepage: bool = False  # eqs. 3.36-3.39
     suspension: bool = False  # eqs. 3.40-3.42
     shifting: bool = False  # Lind/Skillen shifting with the Mokos free-surface treatment, eqs. 3.18-3.19
+    background_pressure: bool = False  # a constant p_b added to p in the momentum (eq. 3.5), confined flows
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -87,6 +88,10 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
     if ph.shifting:
         effects.append(Effect("shifting", "shifting", "declared physics.shifting = true: eqs. 3.18-3.19 with the "
                               "free-surface treatment (Mokos 2014)", {"A": ph.shifting_a}))
+    if ph.background_pressure > 0.0:
+        effects.append(Effect("background_pressure", "pressure", "declared physics.background_pressure > 0: "
+                              "p + p_b in eq. 3.5 keeps the total stress compressive (no tensile instability)",
+                              {"p_b": ph.background_pressure}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
     plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),
@@ -95,7 +100,7 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                 suspension=bool(sf.get("suspension")), dim=scene.dim, laminar=laminar, artificial=artificial,
                 delta_sph=delta,
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
-                periodic_x=periodic)
+                periodic_x=periodic, background_pressure=ph.background_pressure > 0.0)
     return plan, effects
 
 

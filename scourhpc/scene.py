@@ -103,6 +103,7 @@ class Physics:
     shifting: bool
     shifting_a: float
     les_cs: float  # Smagorinsky constant (eq. 3.14)
+    background_pressure: float  # [Pa] added to p in the momentum equation only (eq. 3.5); 0 = off
     sediment: dict[str, bool]  # yield, pore_pressure, rheology, seepage, suspension
 
 
@@ -521,6 +522,7 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         shifting=ph.get("shifting", bool, False),
         shifting_a=ph.positive("shifting_a", 2.0),
         les_cs=ph.positive("les_cs", 0.12),
+        background_pressure=ph.positive("background_pressure", 0.0, allow_zero=True),
         sediment=sed_flags,
     )
     ph.done()

@@ -7,8 +7,10 @@ import numpy as np
 from scourhpc.effects import kernel
 
 
-def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, hydrostatic=True, mirror=None):
-    """(du/dt, drho/dt) for 3-component x, u (z = 0 in 2-D); t is a PhaseTable."""
+def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, hydrostatic=True, mirror=None,
+          p_back=0.0):
+    """(du/dt, drho/dt) for 3-component x, u (z = 0 in 2-D); t is a PhaseTable. p_back: the background pressure
+    of the momentum equation only (effects/pressure.py)."""
     rho0, B, gam = t.rho0[phase], t.B[phase], t.gamma[phase]
     p = B * ((rho / rho0) ** gam - 1.0)
     m = t.mass[phase]
@@ -33,7 +35,8 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
             drho_h = -rho_h[:, None] * gx / t.c0[phase][:, None] ** 2
         psi_dot = 2 * (rho[None, :] - rho[:, None] - drho_h) * (-F * r2) / (r2 + 0.1 * h * h)
         drho += coef * np.sum(np.where(same & near, V[None, :] * psi_dot, 0.0), axis=1)
-    acc = -np.einsum("j,ij,ijk->ik", m, (p[:, None] + p[None, :]) / (rho[:, None] * rho[None, :]), gw)
+    pm = p + p_back
+    acc = -np.einsum("j,ij,ijk->ik", m, (pm[:, None] + pm[None, :]) / (rho[:, None] * rho[None, :]), gw)
     if laminar:
         mob = t.mobile[phase]
         wall = mob < 0.5

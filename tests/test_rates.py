@@ -37,9 +37,12 @@ def _to3(a):
     return np.c_[a, np.zeros(len(a))] if a.shape[1] == 2 else a
 
 
-@pytest.mark.parametrize("viscosity", ["laminar", "artificial"])
-def test_one_step_matches_float64_reference(viscosity):
-    scene = _box_scene(**{"physics.viscosity": f'"{viscosity}"', "physics.artificial_alpha": 0.1})
+@pytest.mark.parametrize("viscosity,p_back", [("laminar", 0.0), ("artificial", 0.0), ("laminar", 500.0)])
+def test_one_step_matches_float64_reference(viscosity, p_back):
+    """p_back: the background pressure of the momentum equation (effects/pressure.py), on the perturbed lattice
+    where it acts (sum_j grad W_ij != 0)."""
+    scene = _box_scene(**{"physics.viscosity": f'"{viscosity}"', "physics.artificial_alpha": 0.1,
+                          "physics.background_pressure": p_back})
     s0 = Solver(scene, "cpu")
     parts = _perturbed(s0)
     s = Solver(scene, "cpu", particles=parts)
@@ -48,7 +51,7 @@ def test_one_step_matches_float64_reference(viscosity):
     order = np.argsort(h["id"])
     t = s.model.table
     kw = {"laminar": viscosity == "laminar", "alpha": 0.1 if viscosity == "artificial" else 0.0,
-          "mirror": _to3(parts.mirror)}
+          "mirror": _to3(parts.mirror), "p_back": p_back}
     x1, u1, r1 = ref.step(_to3(parts.position), _to3(parts.velocity), parts.density, parts.phase, t, scene.h, 2,
                           scene.physics.delta_sph, [0.0, -9.81, 0.0], s.dt, **kw)
     # compare the changes over the step, which float32 must resolve to ~1e-4 of their size

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from scourhpc.scene import load_scene
+from scourhpc.build import Particles
+from scourhpc.scene import load_scene, load_scene_dict, validate
 from scourhpc.solver import Solver
 
 
@@ -37,6 +38,36 @@ def test_poiseuille_bingham_profile(tmp_path):
     plug = np.abs(y) < 0.002
     assert abs(u[plug].mean() / 4.9e-3 - 1) < 0.04
     assert np.all(np.abs(h["velocity"][fl, 1]) < 0.05 * 4.9e-3)  # no cross-channel drift
+
+
+def test_poiseuille_sheared_layers_stay_stable(tmp_path):
+    """The tensile instability of the stress form (eq. 3.5) under the channel's shear stress at p ~ 0
+    (effects/pressure.py): at H/16 in an 8-column periodic cut, started on the Bingham profile with a 2 dx
+    cross-channel mode of 1e-3 u_p, that mode must not grow. Measured on the dev VM: with the scene's
+    background_pressure = 5 Pa it decays to 0.5 of its start by 0.12 s; with physics.background_pressure = 0 it
+    grows 7x by 0.12 s (19x by 0.15 s: growth rate ~ 33 /s, the H/24 runs blew up from round-off by 0.3 s)."""
+    H, n, cols = 0.01, 16, 8
+    dx = H / n
+    d = load_scene_dict("poiseuille_bingham2d")
+    d["scene"].update(dx=dx, end_time=0.12)
+    for block in (d["domain"], d["fluid"][0], d["walls"][0]):
+        block["max"][0] = cols * dx
+    d["probes"][0]["position"][0] = 0.5 * cols * dx
+    scene = validate(d)
+    p = Solver(scene, "cpu").particles
+    fl = p.phase == 0
+    up = float(_bingham(np.zeros(1))[0])
+    u = p.velocity.copy()
+    u[fl, 0] = _bingham(p.position[fl, 1])
+    col = np.round(p.position[fl, 0] / dx - 0.5).astype(int)
+    u[fl, 1] = 1e-3 * up * np.where(col % 2 == 0, 1.0, -1.0)
+    s = Solver(scene, "cpu", particles=Particles(position=p.position, velocity=u, density=p.density, phase=p.phase,
+                                                 id=p.id, mirror=p.mirror))
+    info = s.run(tmp_path / "run", progress=False)
+    assert info["status"] == "completed"
+    h = s.state.host()
+    vy = np.abs(h["velocity"][h["phase"] == 0, 1]).max()
+    assert vy < 1e-3 * up, vy / (1e-3 * up)
 
 
 def test_erodible_dambreak_short_run(tmp_path):

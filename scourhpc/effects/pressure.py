@@ -1,5 +1,15 @@
 """Pressure part of the stress-form momentum equation, eq. 3.5 with sigma = -p I (eq. 3.3):
-du_i/dt += -sum_j m_j (p_i + p_j) / (rho_i rho_j) grad_i W_ij. Antisymmetric in (i, j): conserves momentum."""
+du_i/dt += -sum_j m_j (p_i + p_j) / (rho_i rho_j) grad_i W_ij. Antisymmetric in (i, j): conserves momentum.
+
+Background pressure (physics.background_pressure = p_b > 0, plan flag `background_pressure`): the momentum
+equation takes sigma = -(p + p_b) I + tau, the EOS pressure (3.6) plus a constant, which changes no continuum
+solution of a confined flow (only grad p enters) but keeps the total stress of eq. 3.5 compressive. The kernel-
+gradient stress form is unstable under tension (Swegle et al. 1995; Monaghan 2000), and a shear stress tau_xy is
+a tension |tau_xy| along one principal axis: with p ~ 0 (a channel driven by a body force, no hydrostatics) the
+sheared layers of poiseuille_bingham2d grow a 2 dx-wavelength mode across x, fed by the viscous stress term
+(BENCHMARKS.md). p_b above the largest principal tension (G H = 2 Pa at that channel's walls) removes it, as
+in Morris et al. (1997). Only the momentum sees p_b: the stored pressure, the gauges, the yield strength (3.28)
+and the density equations use the EOS pressure. Not for free surfaces, where p_b would push the surface apart."""
 
 from __future__ import annotations
 

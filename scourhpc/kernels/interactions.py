@@ -48,6 +48,7 @@ class Sim:
     gravity: wp.vec3
     cs_delta2: float  # (C_s dx)^2 of the Smagorinsky model, eq. 3.14
     hold_len: float  # h / 2: the lever of the holding stress of resting sediment (effects/yield_dp.py)
+    p_back: float  # background pressure p_b of the momentum equation (effects/pressure.py), with the plan's flag
 
 
 @wp.struct
@@ -114,6 +115,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     RHEO = plan.rheology
     SEEP = plan.seepage
     SUSP = plan.suspension
+    BACKP = plan.background_pressure
 
     @wp.func
     def image(xij: wp.vec3, grid: Grid) -> wp.vec3:
@@ -342,7 +344,10 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                     if wp.static(DHYD):
                         dh = hydrostatic_drho(rho_h, c_i, sim.gravity, xij)
                     drho += delta_pair(dcoef, vol_j, rho_i, rho_j, dh, f, r2, sim.eta2_delta)
-            acc += pressure_pair(m_j, p_i, vj[3], rho_i, rho_j, gw)  # eq. 3.5, -p part
+            p_j = vj[3]
+            if wp.static(BACKP):  # sigma = -(p + p_b) I + tau in eq. 3.5 (effects/pressure.py)
+                p_j += sim.p_back
+            acc += pressure_pair(m_j, p_i, p_j, rho_i, rho_j, gw)  # eq. 3.5, -p part
             if wp.static(LAM):
                 if jt[3] > 0.5 and mu_i > 0.0:
                     # fluid-wall pair: Morris et al. (1997) viscous term against the wall's mirror-ghost velocity.
@@ -373,6 +378,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         v4 = vel[i]
         ui = wp.vec3(v4[0], v4[1], v4[2])
         p_i = v4[3]
+        if wp.static(BACKP):
+            p_i += sim.p_back
         ph_i = phase[i]
         row = rows[ph_i]
         dcoef = sim.delta_h * row.c0 * row.delta

@@ -4,7 +4,7 @@ output times, none: `device steps` take dt on the device (kernels/reduce.py sele
 graph of two steps, replayed in chunks with one host read per chunk. Small scenes (sediment, 1e4-1e5 particles,
 1e5-1e6 steps) are launch-bound on a GPU: the graph removes the per-launch host cost and the per-step sync.
 
-  SCOURHPC_DEVICE_STEPS   auto (default: plain on CUDA, off on CPU) | graph (CUDA; plain on a CPU) |
+  SCOURHPC_DEVICE_STEPS   auto (default: off, until measured on a GPU) | graph (CUDA; plain on a CPU) |
                           plain (device dt, no capture) | off
 """
 
@@ -97,8 +97,8 @@ class Solver:
         self.device_steps = os.environ.get("SCOURHPC_DEVICE_STEPS", "auto").strip().lower()
         if self.device_steps not in ("auto", "graph", "plain", "off"):
             raise ValueError("SCOURHPC_DEVICE_STEPS must be auto, graph, plain or off")
-        if self.device_steps == "auto":
-            self.device_steps = "plain" if str(device).startswith("cuda") else "off"
+        if self.device_steps == "auto":  # opt-in until measured on a GPU (BENCHMARKS.md)
+            self.device_steps = "off"
         if self.device_steps == "graph" and not str(device).startswith("cuda"):
             self.device_steps = "plain"  # Warp's CPU graphs do not replay the host-side radix sort of a step
         self.monitor = Monitor(self)

@@ -42,6 +42,8 @@ class Model:
         sim.p_back = ph.background_pressure
         self.sim = sim
         self.grid, self.grid_shape, self.origin = make_grid(scene)
+        # the exact float64 period the integrator wraps positions into (Grid.period_x is float32)
+        self.period_x = scene.domain_max[0] - scene.domain_min[0] if "x" in scene.periodic else 0.0
         t = self.table
         rows = []
         for k in range(t.n):

@@ -190,7 +190,7 @@ class Solver:
             dt = self.compute_dt(t_cap)
             self._dt_dev.fill_(dt)
         args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, st.yielded, st.uvisc,
-                int(m.passes.plug_velocity is not None), self._dt_dev, wp.vec3d(*m.origin), m.grid.period_x,
+                int(m.passes.plug_velocity is not None), self._dt_dev, wp.vec3d(*m.origin), m.period_x,
                 st.posd0, st.vel0, st.rhod, st.rhod0]
         with self.timer("integrate"):
             wp.launch(predictor, st.n, inputs=args, device=self.device)

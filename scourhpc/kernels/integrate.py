@@ -22,18 +22,18 @@ import warp as wp
 from scourhpc.effects.boundary import dbc_density
 from scourhpc.effects.eos import tait_pressure
 from scourhpc.kernels.interactions import PhaseRow
+from scourhpc.kernels.neighbours import wrap_x
 
 
 @wp.func
-def store(i: int, x: wp.vec3d, u: wp.vec3, rho_d: wp.float64, row: PhaseRow, origin: wp.vec3d, period_x: float,
+def store(i: int, x: wp.vec3d, u: wp.vec3, rho_d: wp.float64, row: PhaseRow, origin: wp.vec3d, period_x: wp.float64,
           posd: wp.array(dtype=wp.vec3d), rhod: wp.array(dtype=wp.float64), pos: wp.array(dtype=wp.vec4),
           vel: wp.array(dtype=wp.vec4)):
     rhod[i] = rho_d
     rho = float(rho_d)
     rel = x - origin
-    if period_x > 0.0:
-        px = wp.float64(period_x)
-        rel = wp.vec3d(rel[0] - px * wp.floor(rel[0] / px), rel[1], rel[2])
+    if period_x > wp.float64(0.0):
+        rel = wrap_x(rel, period_x)
         x = rel + origin
     posd[i] = x
     pos[i] = wp.vec4(float(rel[0]), float(rel[1]), float(rel[2]), rho)
@@ -68,7 +68,7 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
               plug_on: int, dts: wp.array(dtype=float), origin: wp.vec3d,
-              period_x: float, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
+              period_x: wp.float64, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
               rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
     dt = dts[0]
@@ -94,7 +94,7 @@ def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
               phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), acc: wp.array(dtype=wp.vec3),
               drho: wp.array(dtype=float), yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3),
               plug_on: int, dts: wp.array(dtype=float), origin: wp.vec3d,
-              period_x: float, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
+              period_x: wp.float64, posd0: wp.array(dtype=wp.vec3d), vel0: wp.array(dtype=wp.vec3),
               rhod: wp.array(dtype=wp.float64), rhod0: wp.array(dtype=wp.float64)):
     i = wp.tid()
     dt = dts[0]

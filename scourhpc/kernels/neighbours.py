@@ -29,6 +29,17 @@ class Grid:
 
 
 @wp.func
+def wrap_x(rel: wp.vec3d, period: wp.float64) -> wp.vec3d:
+    """A position relative to the grid origin wrapped into [0, period) along a periodic x, in float64: the
+    period must be the exact float64 domain length (Grid.period_x is float32: 1.9e-10 m longer at 4 mm, which
+    let particles wrap to just past the domain's x+ side and fail the closed-side check)."""
+    x = rel[0] - period * wp.floor(rel[0] / period)
+    if x >= period:  # rel[0] = -tiny rounds to exactly the period
+        x -= period
+    return wp.vec3d(x, rel[1], rel[2])
+
+
+@wp.func
 def cell_coord(p: wp.vec3, g: Grid) -> wp.vec3i:
     cx = wp.clamp(int(wp.floor(p[0] * g.inv_cell)), 0, g.nx - 1)
     cy = wp.clamp(int(wp.floor(p[1] * g.inv_cell)), 0, g.ny - 1)

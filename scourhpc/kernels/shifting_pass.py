@@ -34,7 +34,7 @@ from scourhpc.effects import free_surface as fsurf
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, shift_coef, shift_vector
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo
+from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo, wrap_x
 from scourhpc.kernels.reduce import REDUCE_THREADS
 
 if TYPE_CHECKING:
@@ -164,7 +164,7 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
         dr_out[i] = dr
 
     @wp.kernel(module="unique", module_options=_OPTS)
-    def apply(dr: wp.array(dtype=wp.vec3), origin: wp.vec3d, period_x: float, posd: wp.array(dtype=wp.vec3d),
+    def apply(dr: wp.array(dtype=wp.vec3), origin: wp.vec3d, period_x: wp.float64, posd: wp.array(dtype=wp.vec3d),
               pos: wp.array(dtype=wp.vec4)):
         """Pass 3: move the float64 master position and refresh the float32 working copy (rho kept)."""
         i = wp.tid()
@@ -174,8 +174,7 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
         x = posd[i] + wp.vec3d(d)
         rel = x - origin
         if wp.static(PER):
-            px = wp.float64(period_x)
-            rel = wp.vec3d(rel[0] - px * wp.floor(rel[0] / px), rel[1], rel[2])
+            rel = wrap_x(rel, period_x)
             x = rel + origin
         posd[i] = x
         pos[i] = wp.vec4(float(rel[0]), float(rel[1]), float(rel[2]), pos[i][3])
@@ -252,7 +251,7 @@ class ShiftPass:
             return
         self.compute(state, cells, dt)
         k = self.kernels
-        wp.launch(k.apply, n, inputs=[self.dr, self.origin, self.model.grid.period_x], outputs=[state.posd, state.pos],
+        wp.launch(k.apply, n, inputs=[self.dr, self.origin, self.model.period_x], outputs=[state.posd, state.pos],
                   device=self.device)
         self._counts.zero_()  # device memset, no host sync
         nt = min(n, REDUCE_THREADS)

@@ -68,10 +68,19 @@ def scene_for(n: int, m: float, end: float, columns: int, c0: float | None = Non
 
 
 def measure(n: int, m: float, end: float, columns: int, device: str, out: Path, c0: float | None = None,
-            sets: list[str] | None = None) -> dict:
-    s = Solver(scene_for(n, m, end, columns, c0, sets), device)
+            sets: list[str] | None = None, resume: str | None = None) -> dict:
+    scene = scene_for(n, m, end, columns, c0, sets)
+    start = 0.0
+    if resume:  # continue a case from one of its snapshots (e.g. the last good one of a stopped run)
+        from scourhpc.restart import particles_from_snapshot
+
+        particles, start, _ = particles_from_snapshot(resume, scene)
+        s = Solver(scene, device, particles=particles)
+        s.time = start
+    else:
+        s = Solver(scene, device)
     t0 = time.perf_counter()
-    info = s.run(out / f"poiseuille_H{n}_m{m:g}", progress=False)
+    info = s.run(out / (f"poiseuille_H{n}_m{m:g}" + ("_resumed" if resume else "")), progress=False)
     wall = time.perf_counter() - t0
     h = s.state.host()
     fl = h["phase"] == 0
@@ -81,7 +90,9 @@ def measure(n: int, m: float, end: float, columns: int, device: str, out: Path, 
     plug = np.abs(y) < 0.002
     return {"N": n, "dx": H / n, "m": m, "c0": s.model.table.c0.tolist()[0], "particles": int(s.state.n),
             "steps": info["steps"], "end_time": end,
-            "dt_mean": end / max(info["steps"], 1), "wall_s": wall, "l2_bingham": l2(ub), "l2_model": l2(um),
+            "start_time": start, "simulated_time": info["simulated_time"],
+            "dt_mean": (info["simulated_time"] - start) / max(info["steps"], 1), "wall_s": wall,
+            "l2_bingham": l2(ub), "l2_model": l2(um),
             "model_vs_bingham": float(np.sqrt(np.mean((um - ub) ** 2)) / np.sqrt(np.mean(ub**2))),
             "plug_over_up": float(u[plug].mean() / bingham(np.zeros(1))[0]),
             # cross-channel speed: 0 in the exact solution; large values mean the particles lost their order
@@ -97,6 +108,7 @@ def main() -> None:
     ap.add_argument("--length", type=int, default=16, help="channel length in particle columns (periodic)")
     ap.add_argument("--c0", type=float, default=None, help="override the scene's sound speed [m/s]")
     ap.add_argument("--set", dest="sets", action="append", default=[], help="scene override KEY=VALUE")
+    ap.add_argument("--resume", default=None, help="snapshot to continue the (single) case from")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default=os.environ.get("OUT", "workflows/bench/results"))
     a = ap.parse_args()
@@ -105,7 +117,7 @@ def main() -> None:
     rows = []
     for c in a.cases:
         n, m = c.split(":")
-        rows.append(measure(int(n), float(m), a.end, a.length, a.device, out, a.c0, a.sets))
+        rows.append(measure(int(n), float(m), a.end, a.length, a.device, out, a.c0, a.sets, a.resume))
         rows[-1]["sets"] = a.sets
         (out / "poiseuille.json").write_text(json.dumps(rows, indent=2) + "\n")  # each case as it finishes
         r = rows[-1]
@@ -114,7 +126,7 @@ def main() -> None:
               f"L2 Bingham {100 * r['l2_bingham']:.2f}%  L2 model {100 * r['l2_model']:.2f}%  "
               f"(model vs Bingham {100 * r['model_vs_bingham']:.2f}%)  plug {r['plug_over_up']:.3f} u_p  "
               f"max|v| {r['cross_max_over_up']:.2e} u_p  "
-              f"{r['wall_s']:.0f} s", flush=True)
+              f"{r['wall_s']:.0f} s  t = {r['simulated_time']:.4g} s, {r['status']}", flush=True)
     print(f"-> {out / 'poiseuille.json'}")
 
 

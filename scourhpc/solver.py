@@ -1,8 +1,9 @@
 """The time loop: neighbours -> passes (from the effect plan) -> predictor-corrector -> dt, with recorders,
 snapshots, run.json and the stability monitor. One host read per step (the time step, eq. 3.9) — or, between
-output times, none: `device steps` take dt on the device (kernels/reduce.py select_dt) and run as a captured
-graph of two steps, replayed in chunks with one host read per chunk. Small scenes (sediment, 1e4-1e5 particles,
-1e5-1e6 steps) are launch-bound on a GPU: the graph removes the per-launch host cost and the per-step sync.
+output times, none: `device steps` take dt on the device (kernels/reduce.py select_dt) and run in chunks with
+one host read per chunk, optionally as a captured graph of two steps replayed per chunk. Small scenes
+(sediment, 1e4-1e5 particles, 1e5-1e6 steps) are launch-bound on a GPU: the graph removes the per-launch host
+cost and the per-step sync.
 
   SCOURHPC_DEVICE_STEPS   auto (default: off, until measured on a GPU) | graph (CUDA; plain on a CPU) |
                           plain (device dt, no capture) | off

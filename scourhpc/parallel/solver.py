@@ -227,7 +227,7 @@ class ParallelSolver(Solver):
         super().__init__(scene, device, particles=subset(particles, mine))
         self._set_cuts(self.cuts)  # again, now that the device is known
         self.monitor = ParallelMonitor(self, particles)  # the serial checks, decided together by every rank
-        self.period = float(self.model.grid.period_x) if self.axis == 0 else 0.0
+        self.period = self.model.period_x if self.axis == 0 else 0.0
         self.extent = (float(scene.domain_min[self.axis]), float(scene.domain_max[self.axis]))
         self.halo_mode, self.halo_depth = self._halo_plan()
         self.mirror_reach = self._mirror_reach(particles)

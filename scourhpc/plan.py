@@ -29,6 +29,7 @@ class Plan:
     suspension: bool = False  # eqs. 3.40-3.42
     shifting: bool = False  # Lind/Skillen shifting with the Mokos free-surface treatment, eqs. 3.18-3.19
     background_pressure: bool = False  # a constant p_b added to p in the momentum (eq. 3.5), confined flows
+    gradient_correction: bool = False  # velocity gradient of eq. 3.12 corrected by the kernel moment matrix
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -92,6 +93,9 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
         effects.append(Effect("background_pressure", "pressure", "declared physics.background_pressure > 0: "
                               "p + p_b in eq. 3.5 keeps the total stress compressive (no tensile instability)",
                               {"p_b": ph.background_pressure}))
+    if ph.gradient_correction:
+        effects.append(Effect("gradient_correction", "gradient_correction", "declared physics.gradient_correction ="
+                              " true: strain rate (3.12) exact for linear fields (kernel moment matrix)", {}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
     plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),
@@ -100,7 +104,8 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                 suspension=bool(sf.get("suspension")), dim=scene.dim, laminar=laminar, artificial=artificial,
                 delta_sph=delta,
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
-                periodic_x=periodic, background_pressure=ph.background_pressure > 0.0)
+                periodic_x=periodic, background_pressure=ph.background_pressure > 0.0,
+                gradient_correction=ph.gradient_correction)
     return plan, effects
 
 

@@ -104,6 +104,7 @@ class Physics:
     shifting_a: float
     les_cs: float  # Smagorinsky constant (eq. 3.14)
     background_pressure: float  # [Pa] added to p in the momentum equation only (eq. 3.5); 0 = off
+    gradient_correction: bool  # strain rate from the moment-corrected velocity gradient (Bonet & Lok 1999)
     sediment: dict[str, bool]  # yield, pore_pressure, rheology, seepage, suspension
 
 
@@ -523,6 +524,7 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         shifting_a=ph.positive("shifting_a", 2.0),
         les_cs=ph.positive("les_cs", 0.12),
         background_pressure=ph.positive("background_pressure", 0.0, allow_zero=True),
+        gradient_correction=ph.get("gradient_correction", bool, False),
         sediment=sed_flags,
     )
     ph.done()
@@ -533,6 +535,9 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
                              "d50 (m); give one, or set physics.seepage = false")
     if has_sed and (sed_flags["rheology"] or sed_flags["yield"]) and physics.viscosity != "laminar":
         raise SceneError("physics.viscosity: the sediment rheology needs the stress form; set it to \"laminar\"")
+    if physics.gradient_correction and physics.viscosity != "laminar":
+        raise SceneError("physics.gradient_correction = true corrects the strain rate of the stress form; it needs "
+                         "physics.viscosity = \"laminar\"")
     if physics.les and physics.viscosity != "laminar":
         raise SceneError("physics.les = true needs physics.viscosity = \"laminar\" (LES adds to the stress form)")
 

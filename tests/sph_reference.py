@@ -8,7 +8,7 @@ from scourhpc.effects import kernel
 
 
 def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, hydrostatic=True, mirror=None,
-          p_back=0.0):
+          p_back=0.0, gradient_correction=False):
     """(du/dt, drho/dt) for 3-component x, u (z = 0 in 2-D); t is a PhaseTable. p_back: the background pressure
     of the momentum equation only (effects/pressure.py)."""
     rho0, B, gam = t.rho0[phase], t.B[phase], t.gamma[phase]
@@ -43,6 +43,13 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
         uv = wall_ghost(x, u, rho, phase, t, h, dim, mirror)
         uvij = uv[:, None, :] - uv[None, :, :]
         G = np.einsum("j,ija,ijb->iab", V, -uvij, gw)
+        if gradient_correction:  # G L^-1, L = sum_j V_j (x_j - x_i) (x) grad_i W (2-D: z entry 1)
+            L = np.einsum("j,ija,ijb->iab", V, -xij, gw)
+            if dim == 2:
+                L[:, 2, 2] = 1.0
+            ok = np.linalg.det(L) >= 0.25
+            G = np.where(ok[:, None, None], np.linalg.solve(np.where(ok[:, None, None], L, np.eye(3)).transpose(
+                0, 2, 1), G.transpose(0, 2, 1)).transpose(0, 2, 1), G)
         e = 0.5 * (G + np.swapaxes(G, 1, 2)) - np.trace(G, axis1=1, axis2=2)[:, None, None] / 3 * np.eye(3)
         mu = t.mu[phase]
         tau = 2 * mu[:, None, None] * e

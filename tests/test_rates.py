@@ -37,12 +37,14 @@ def _to3(a):
     return np.c_[a, np.zeros(len(a))] if a.shape[1] == 2 else a
 
 
-@pytest.mark.parametrize("viscosity,p_back", [("laminar", 0.0), ("artificial", 0.0), ("laminar", 500.0)])
-def test_one_step_matches_float64_reference(viscosity, p_back):
+@pytest.mark.parametrize("viscosity,p_back,gc", [("laminar", 0.0, False), ("artificial", 0.0, False),
+                                                ("laminar", 500.0, False), ("laminar", 0.0, True)])
+def test_one_step_matches_float64_reference(viscosity, p_back, gc):
     """p_back: the background pressure of the momentum equation (effects/pressure.py), on the perturbed lattice
-    where it acts (sum_j grad W_ij != 0)."""
+    where it acts (sum_j grad W_ij != 0); gc: the moment-corrected strain rate (effects/gradient_correction.py),
+    which the free surface and corners of the box exercise (L_i far from I there)."""
     scene = _box_scene(**{"physics.viscosity": f'"{viscosity}"', "physics.artificial_alpha": 0.1,
-                          "physics.background_pressure": p_back})
+                          "physics.background_pressure": p_back, "physics.gradient_correction": str(gc).lower()})
     s0 = Solver(scene, "cpu")
     parts = _perturbed(s0)
     s = Solver(scene, "cpu", particles=parts)
@@ -51,7 +53,7 @@ def test_one_step_matches_float64_reference(viscosity, p_back):
     order = np.argsort(h["id"])
     t = s.model.table
     kw = {"laminar": viscosity == "laminar", "alpha": 0.1 if viscosity == "artificial" else 0.0,
-          "mirror": _to3(parts.mirror), "p_back": p_back}
+          "mirror": _to3(parts.mirror), "p_back": p_back, "gradient_correction": gc}
     x1, u1, r1 = ref.step(_to3(parts.position), _to3(parts.velocity), parts.density, parts.phase, t, scene.h, 2,
                           scene.physics.delta_sph, [0.0, -9.81, 0.0], s.dt, **kw)
     # compare the changes over the step, which float32 must resolve to ~1e-4 of their size

@@ -59,6 +59,7 @@ CASES = [
     ("physics.delta_sph", -0.1, "physics.delta_sph = -0.1: must be >= 0"),
     ("output.profile_times", [5.0], "output.profile_times: 5.0 must be a time in [0, scene.end_time"),
     ("output.gauge_interval", 0, "output.gauge_interval = 0.0: must be > 0"),
+    ("physics.gradient_correction", "yes", "physics.gradient_correction: expected true/false, got str 'yes'"),
 ]
 
 
@@ -73,6 +74,12 @@ def test_overlapping_fluid_and_obstacle():
     d = copy.deepcopy(BASE)
     d["walls"].append({"type": "box", "min": [0.02, 0.0], "max": [0.04, 0.03]})
     with pytest.raises(SceneError, match=r"fluid\[0\] overlaps the solid box"):
+        validate(d)
+
+
+def test_gradient_correction_needs_the_stress_form():
+    d = _set(_set(BASE, "physics.viscosity", "artificial"), "physics.gradient_correction", True)
+    with pytest.raises(SceneError, match="physics.gradient_correction = true corrects the strain rate"):
         validate(d)
 
 

@@ -21,6 +21,7 @@ from scourhpc.effects.artificial_viscosity import artificial_pair
 from scourhpc.effects.continuity import continuity_pair
 from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho, hydrostatic_scale
 from scourhpc.effects.eos import tait_pressure
+from scourhpc.effects.gradient_correction import corrected_gradient, moment_pair
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
@@ -116,6 +117,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     SEEP = plan.seepage
     SUSP = plan.suspension
     BACKP = plan.background_pressure
+    GC = plan.gradient_correction
+    DIM = plan.dim
 
     @wp.func
     def image(xij: wp.vec3, grid: Grid) -> wp.vec3:
@@ -223,7 +226,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     @wp.func
     def grad_pair(j: int, xi: wp.vec3, ui: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec3),
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), yield_in: wp.array(dtype=float),
-                  sim: Sim, grid: Grid, g: wp.mat33, vols: wp.vec2):
+                  sim: Sim, grid: Grid, g: wp.mat33, lm: wp.mat33, vols: wp.vec2):
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
@@ -236,7 +239,9 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                 q = wp.sqrt(r2) * sim.inv_h
                 gw = wendland_f(q, sim.ad, sim.inv_h2) * xij
                 g += vol_j * wp.outer(vel[j] - ui, gw)
-        return g, vols
+                if wp.static(GC):
+                    lm += moment_pair(vol_j, xij, gw)
+        return g, lm, vols
 
     @wp.func
     def constitutive(eps: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2, sim: Sim,
@@ -290,6 +295,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         lo = scan_lo(xi, grid)
         hi = scan_hi(xi, grid)
         g = wp.mat33()
+        lm = wp.mat33()
         vols = wp.vec2()
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
@@ -298,12 +304,16 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                g, vols = grad_pair(j, xi, ui, pos, uvisc, phase, jtab, yield_in, sim, grid, g, vols)
+                                g, lm, vols = grad_pair(j, xi, ui, pos, uvisc, phase, jtab, yield_in, sim, grid,
+                                                        g, lm, vols)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            g, vols = grad_pair(j, xi, ui, pos, uvisc, phase, jtab, yield_in, sim, grid, g, vols)
+                            g, lm, vols = grad_pair(j, xi, ui, pos, uvisc, phase, jtab, yield_in, sim, grid,
+                                                    g, lm, vols)
         row = rows[phase[i]]
+        if wp.static(GC):  # effects/gradient_correction.py
+            g = corrected_gradient(g, lm, DIM)
         eps = strain_rate(g)  # eq. 3.12
         mu, yld = constitutive(eps, row, p4[3], v4[3], vols, sim, acc[i], yield_in[i], decide)
         tau = (2.0 * mu) * eps  # eq. 3.13 with the particle's own viscosity

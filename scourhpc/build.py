@@ -123,8 +123,41 @@ def build_particles(scene: Scene, table) -> Particles:
     pressure = initial_pressure(lattice, ph, n_fluid, table.rho0[ph], g, dx, vert,
                                 wall_layers=max([wall_layers(scene, w) for w in scene.walls] or [0]))
     density = table.density_from_pressure(pressure, ph)
-    return Particles(position=(lattice + 0.5) * dx, velocity=velocity, density=density, phase=ph,
+    position = (lattice + 0.5) * dx
+    position[:n_fluid, vert] -= settle_offsets(lattice[:n_fluid], table.rho0[ph[:n_fluid]] / density[:n_fluid], dx,
+                                               vert)
+    return Particles(position=position, velocity=velocity, density=density, phase=ph,
                      id=np.arange(len(ph), dtype=np.int32), mirror=mirror)
+
+
+def settle_offsets(lattice: np.ndarray, ratio: np.ndarray, dx: float, vert: int) -> np.ndarray:
+    """Downward shift of each fluid particle that gives it the volume its hydrostatic density implies.
+
+    A particle's mass is rho0 dx^dim, so at density rho its SPH volume m / rho is dx^dim rho0 / rho: on the
+    uniform lattice the water at depth would hold more volume than its density says, every SPH sum (m_j / rho_j)
+    would see the lattice ~(rho - rho0) / rho0 too sparse, and the column would carry that much more pressure
+    than its weight (hydrostatic2d, dx = 0.02, c0 = 39.6 m/s: bed +0.78 %, mid-depth +0.57 % averaged over
+    0.5 s; +0.46 / +0.38 % with c0 doubled; BENCHMARKS.md). Shrinking each particle's cell to dx rho0 / rho along
+    the vertical, from the bottom of each contiguous run of fluid cells in a lattice column upwards, makes the
+    volumes match; the column's top comes down by the integral of (rho - rho0) / rho (0.5 mm of a 0.4 m column
+    at that c0). `ratio` = rho0 / rho per particle, `lattice` its integer cell."""
+    n = len(ratio)
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    horiz = [a for a in range(lattice.shape[1]) if a != vert]
+    _, col = np.unique(lattice[:, horiz], axis=0, return_inverse=True)
+    col = col.ravel()
+    z = lattice[:, vert]
+    order = np.lexsort((z, col))  # by column, then upwards
+    short = dx * (1.0 - ratio[order])  # each cell's shortening
+    co, zo = col[order], z[order]
+    new_run = np.r_[True, (co[1:] != co[:-1]) | (zo[1:] != zo[:-1] + 1)]
+    csum = np.cumsum(short)
+    run_start = np.maximum.accumulate(np.where(new_run, np.arange(n), 0))
+    below = csum - short - np.where(run_start > 0, csum[run_start - 1], 0.0)
+    out[order] = below + 0.5 * short
+    return out
 
 
 def initial_pressure(lattice: np.ndarray, phase: np.ndarray, n_fluid: int, rho0: np.ndarray, g: float,

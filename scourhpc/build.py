@@ -152,12 +152,16 @@ def settle_offsets(lattice: np.ndarray, ratio: np.ndarray, dx: float, vert: int)
     order = np.lexsort((z, col))  # by column, then upwards
     short = dx * (1.0 - ratio[order])  # each cell's shortening
     co, zo = col[order], z[order]
-    new_run = np.r_[True, (co[1:] != co[:-1]) | (zo[1:] != zo[:-1] + 1)]
-    csum = np.cumsum(short)
-    run_start = np.maximum.accumulate(np.where(new_run, np.arange(n), 0))
-    below = csum - short - np.where(run_start > 0, csum[run_start - 1], 0.0)
-    out[order] = below + 0.5 * short
+    out[order] = _sum_before(short, np.r_[True, (co[1:] != co[:-1]) | (zo[1:] != zo[:-1] + 1)]) + 0.5 * short
     return out
+
+
+def _sum_before(w: np.ndarray, starts_group: np.ndarray) -> np.ndarray:
+    """For values in group order, the sum of the values before each one in its group (`starts_group` marks the
+    first of each group)."""
+    csum = np.cumsum(w)
+    first = np.maximum.accumulate(np.where(starts_group, np.arange(len(w)), 0))
+    return csum - w - np.where(first > 0, csum[first - 1], 0.0)
 
 
 def initial_pressure(lattice: np.ndarray, phase: np.ndarray, n_fluid: int, rho0: np.ndarray, g: float,
@@ -184,11 +188,8 @@ def initial_pressure(lattice: np.ndarray, phase: np.ndarray, n_fluid: int, rho0:
     f = np.nonzero(fluid)[0]
     order = f[np.lexsort((-z[f], col_of[f]))]
     w = rho0[order] * g * dx
-    csum = np.cumsum(w)
-    starts = np.r_[0, np.nonzero(np.diff(col_of[order]))[0] + 1]
-    group_start = np.repeat(starts, np.diff(np.r_[starts, len(order)]))
-    before = csum - w - np.where(group_start > 0, csum[group_start - 1], 0.0)
-    p[order] = before + 0.5 * w
+    co = col_of[order]
+    p[order] = _sum_before(w, np.r_[True, co[1:] != co[:-1]]) + 0.5 * w
     # column bottoms: lowest fluid node and its pressure (+ half a cell), and column tops
     ncol = len(cols)
     bottom_z = np.full(ncol, np.iinfo(np.int64).max)

@@ -47,9 +47,8 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
             L = np.einsum("j,ija,ijb->iab", V, -xij, gw)
             if dim == 2:
                 L[:, 2, 2] = 1.0
-            ok = np.linalg.det(L) >= 0.25
-            G = np.where(ok[:, None, None], np.linalg.solve(np.where(ok[:, None, None], L, np.eye(3)).transpose(
-                0, 2, 1), G.transpose(0, 2, 1)).transpose(0, 2, 1), G)
+            ok = (np.linalg.det(L) >= 0.25)[:, None, None]
+            G = np.where(ok, G @ np.linalg.inv(np.where(ok, L, np.eye(3))), G)
         e = 0.5 * (G + np.swapaxes(G, 1, 2)) - np.trace(G, axis1=1, axis2=2)[:, None, None] / 3 * np.eye(3)
         mu = t.mu[phase]
         tau = 2 * mu[:, None, None] * e

@@ -30,6 +30,7 @@ class Plan:
     shifting: bool = False  # Lind/Skillen shifting with the Mokos free-surface treatment, eqs. 3.18-3.19
     background_pressure: bool = False  # a constant p_b added to p in the momentum (eq. 3.5), confined flows
     gradient_correction: bool = False  # velocity gradient of eq. 3.12 corrected by the kernel moment matrix
+    interface_viscosity: bool = False  # harmonic-mean viscosity for pairs of two phases (effects/interface_viscosity)
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -96,6 +97,11 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
     if ph.gradient_correction:
         effects.append(Effect("gradient_correction", "gradient_correction", "declared physics.gradient_correction ="
                               " true: strain rate (3.12) exact for linear fields (kernel moment matrix)", {}))
+    if ph.interface_viscosity:
+        why = "declared" if "interface_viscosity" in (scene.raw.get("physics") or {}) else \
+            "implied by the mobile phases " + ", ".join(p.name for p in scene.phases) + " in the stress form"
+        effects.append(Effect("interface_viscosity", "interface_viscosity", f"{why}: harmonic-mean viscosity "
+                              "across phase interfaces (continuous shear stress; eq. 3.5 within each phase)", {}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
     plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),
@@ -105,7 +111,7 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                 delta_sph=delta,
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
                 periodic_x=periodic, background_pressure=ph.background_pressure > 0.0,
-                gradient_correction=ph.gradient_correction)
+                gradient_correction=ph.gradient_correction, interface_viscosity=ph.interface_viscosity)
     return plan, effects
 
 

@@ -105,6 +105,7 @@ class Physics:
     les_cs: float  # Smagorinsky constant (eq. 3.14)
     background_pressure: float  # [Pa] added to p in the momentum equation only (eq. 3.5); 0 = off
     gradient_correction: bool  # strain rate from the moment-corrected velocity gradient (Bonet & Lok 1999)
+    interface_viscosity: bool  # harmonic-mean viscosity across phase interfaces (effects/interface_viscosity.py)
     sediment: dict[str, bool]  # yield, pore_pressure, rheology, seepage, suspension
 
 
@@ -514,8 +515,14 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
             raise SceneError(f"physics.{k} = true: this scene has no sediment phase to apply it to; remove the key "
                              "or add a [phases.<name>] with kind = \"sediment\"")
         sed_flags[k] = v
+    visc = ph.get("viscosity", str, "laminar", choices=("laminar", "artificial", "none"))
+    multi = len(phases) > 1 and visc == "laminar"
+    interface = ph.get("interface_viscosity", bool, multi)
+    if interface and not multi:
+        raise SceneError("physics.interface_viscosity = true couples two phases in the stress form; it needs two or "
+                         "more [phases] and physics.viscosity = \"laminar\" (or remove the key)")
     physics = Physics(
-        viscosity=ph.get("viscosity", str, "laminar", choices=("laminar", "artificial", "none")),
+        viscosity=visc,
         artificial_alpha=ph.positive("artificial_alpha", 0.01),
         delta_sph=ph.positive("delta_sph", 0.1, allow_zero=True),
         delta_sph_variant=ph.get("delta_sph_variant", str, "fourtakas", choices=("fourtakas", "molteni")),
@@ -525,6 +532,7 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         les_cs=ph.positive("les_cs", 0.12),
         background_pressure=ph.positive("background_pressure", 0.0, allow_zero=True),
         gradient_correction=ph.get("gradient_correction", bool, False),
+        interface_viscosity=interface,
         sediment=sed_flags,
     )
     ph.done()

@@ -8,7 +8,7 @@ from scourhpc.effects import kernel
 
 
 def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, hydrostatic=True, mirror=None,
-          p_back=0.0, gradient_correction=False):
+          p_back=0.0, gradient_correction=False, interface_viscosity=False):
     """(du/dt, drho/dt) for 3-component x, u (z = 0 in 2-D); t is a PhaseTable. p_back: the background pressure
     of the momentum equation only (effects/pressure.py)."""
     rho0, B, gam = t.rho0[phase], t.B[phase], t.gamma[phase]
@@ -42,9 +42,13 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
         wall = mob < 0.5
         uv = wall_ghost(x, u, rho, phase, t, h, dim, mirror)
         uvij = uv[:, None, :] - uv[None, :, :]
-        G = np.einsum("j,ija,ijb->iab", V, -uvij, gw)
+        # pairs of two mobile phases: out of the gradient and the stress form, a harmonic-mean Morris term instead
+        cross = (phase[:, None] != phase[None, :]) & ~wall[:, None] & ~wall[None, :] if interface_viscosity else \
+            np.zeros((len(x), len(x)), bool)
+        keep = np.where(cross, 0.0, 1.0)
+        G = np.einsum("j,ij,ija,ijb->iab", V, keep, -uvij, gw)
         if gradient_correction:  # G L^-1, L = sum_j V_j (x_j - x_i) (x) grad_i W (2-D: z entry 1)
-            L = np.einsum("j,ija,ijb->iab", V, -xij, gw)
+            L = np.einsum("j,ij,ija,ijb->iab", V, keep, -xij, gw)
             if dim == 2:
                 L[:, 2, 2] = 1.0
             ok = (np.linalg.det(L) >= 0.25)[:, None, None]
@@ -53,11 +57,16 @@ def rates(x, u, rho, phase, t, h, dim, delta, gravity, laminar=True, alpha=0.0, 
         mu = t.mu[phase]
         tau = 2 * mu[:, None, None] * e
         ts = tau[:, None, :, :] + tau[None, :, :, :]
-        fluid_pair = ~wall[None, :] | (mob[:, None] < 0.5)  # stress form unless j is a wall and i moves
+        fluid_pair = (~wall[None, :] | (mob[:, None] < 0.5)) & ~cross  # stress form unless j is a wall and i moves
         ts = np.where(fluid_pair[:, :, None, None], ts, 0.0)
         acc += np.einsum("j,ij,ijab,ijb->ia", m, 1.0 / (rho[:, None] * rho[None, :]), ts, gw)
         # fluid-wall pairs: Morris term against the ghost velocity
         xg = np.einsum("ijk,ijk->ij", xij, gw) / (r**2 + 0.01 * h * h)
+        if interface_viscosity:  # mu_ij = 2 mu_i mu_j / (mu_i + mu_j) (effects/interface_viscosity.py)
+            mi, mj = (mu * mob)[:, None], (mu * mob)[None, :]
+            mu_ij = np.where(mi + mj > 0, 2 * mi * mj / np.where(mi + mj > 0, mi + mj, 1.0), 0.0)
+            cr = np.where(cross, m[None, :] * 2 * mu_ij / (rho[:, None] * rho[None, :]) * xg, 0.0)
+            acc += np.einsum("ij,ijk->ik", cr, uij)
         mor = (m[None, :] * 2 * (mu * mob)[:, None] / (rho[:, None] * rho[None, :]) * xg)
         mor = np.where(wall[None, :] & (mob[:, None] > 0.5), mor, 0.0)
         acc += np.einsum("ij,ijk->ik", mor, u[:, None, :] - uv[None, :, :])

@@ -9,7 +9,7 @@ from scourhpc.scene import apply_overrides, load_scene_dict, validate
 from scourhpc.solver import Solver
 
 
-def _box_scene(**sets):
+def _box_scene(two_phases=False, **sets):
     d = {
         "scene": {"name": "box", "dim": 2, "dx": 0.01, "end_time": 0.01, "gravity": [0.0, -9.81]},
         "domain": {"min": [-0.06, -0.06], "max": [0.16, 0.16]},
@@ -17,6 +17,10 @@ def _box_scene(**sets):
         "fluid": [{"phase": "water", "min": [0.0, 0.0], "max": [0.1, 0.1]}],
         "walls": [{"type": "tank", "min": [0.0, 0.0], "max": [0.1, 0.12]}],
     }
+    if two_phases:  # a heavier, ten times more viscous liquid under the water
+        d["phases"]["oil"] = {"kind": "liquid", "rho0": 1500.0, "viscosity": 5.0, "c0": 20.0}
+        d["fluid"] = [{"phase": "oil", "min": [0.0, 0.0], "max": [0.1, 0.05]},
+                      {"phase": "water", "min": [0.0, 0.05], "max": [0.1, 0.1]}]
     return validate(apply_overrides(d, [f"{k}={v}" for k, v in sets.items()]))
 
 
@@ -37,14 +41,21 @@ def _to3(a):
     return np.c_[a, np.zeros(len(a))] if a.shape[1] == 2 else a
 
 
-@pytest.mark.parametrize("viscosity,p_back,gc", [("laminar", 0.0, False), ("artificial", 0.0, False),
-                                                ("laminar", 500.0, False), ("laminar", 0.0, True)])
-def test_one_step_matches_float64_reference(viscosity, p_back, gc):
+@pytest.mark.parametrize("viscosity,p_back,gc,ifv", [("laminar", 0.0, False, None), ("artificial", 0.0, False, None),
+                                                    ("laminar", 500.0, False, None), ("laminar", 0.0, True, None),
+                                                    ("laminar", 0.0, False, True), ("laminar", 0.0, True, True),
+                                                    ("laminar", 0.0, False, False)])
+def test_one_step_matches_float64_reference(viscosity, p_back, gc, ifv):
     """p_back: the background pressure of the momentum equation (effects/pressure.py), on the perturbed lattice
     where it acts (sum_j grad W_ij != 0); gc: the moment-corrected strain rate (effects/gradient_correction.py),
-    which the free surface and corners of the box exercise (L_i far from I there)."""
-    scene = _box_scene(**{"physics.viscosity": f'"{viscosity}"', "physics.artificial_alpha": 0.1,
-                          "physics.background_pressure": p_back, "physics.gradient_correction": str(gc).lower()})
+    which the free surface and corners of the box exercise (L_i far from I there); ifv: two liquid phases, with
+    the interface viscosity (effects/interface_viscosity.py) or eq. 3.5 over every pair (False)."""
+    sets = {"physics.viscosity": f'"{viscosity}"', "physics.artificial_alpha": 0.1,
+            "physics.background_pressure": p_back, "physics.gradient_correction": str(gc).lower()}
+    if ifv is not None:
+        sets["physics.interface_viscosity"] = str(ifv).lower()
+    scene = _box_scene(two_phases=ifv is not None, **sets)
+    assert scene.physics.interface_viscosity is bool(ifv)
     s0 = Solver(scene, "cpu")
     parts = _perturbed(s0)
     s = Solver(scene, "cpu", particles=parts)
@@ -53,7 +64,8 @@ def test_one_step_matches_float64_reference(viscosity, p_back, gc):
     order = np.argsort(h["id"])
     t = s.model.table
     kw = {"laminar": viscosity == "laminar", "alpha": 0.1 if viscosity == "artificial" else 0.0,
-          "mirror": _to3(parts.mirror), "p_back": p_back, "gradient_correction": gc}
+          "mirror": _to3(parts.mirror), "p_back": p_back, "gradient_correction": gc,
+          "interface_viscosity": bool(ifv)}
     x1, u1, r1 = ref.step(_to3(parts.position), _to3(parts.velocity), parts.density, parts.phase, t, scene.h, 2,
                           scene.physics.delta_sph, [0.0, -9.81, 0.0], s.dt, **kw)
     # compare the changes over the step, which float32 must resolve to ~1e-4 of their size

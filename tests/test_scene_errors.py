@@ -83,6 +83,13 @@ def test_gradient_correction_needs_the_stress_form():
         validate(d)
 
 
+def test_interface_viscosity_needs_two_phases():
+    d = _set(BASE, "physics.interface_viscosity", True)  # one liquid phase
+    with pytest.raises(SceneError, match="physics.interface_viscosity = true couples two phases"):
+        validate(d)
+    assert validate(BASE).physics.interface_viscosity is False
+
+
 def test_unknown_table_and_bad_toml(tmp_path):
     d = copy.deepcopy(BASE)
     d["physic"] = {}

@@ -99,17 +99,18 @@ def test_water_scene_has_no_sediment_code():
 
     scene = load_scene("dambreak2d")
     text = "\n".join(summary(scene))
-    for name in ("yield", "pore_pressure", "rheology", "seepage", "suspension"):
+    for name in ("yield", "pore_pressure", "rheology", "seepage", "suspension", "interface_viscosity"):
         assert f"  {name} " not in text
     plan, _ = resolve(scene)
     src = _generated_source(make_passes(plan))
     assert "continuity_pair" in src and "pressure_pair" in src
     for fn in ("hbp_viscosity", "yield_strength", "is_yielded", "pore_pressure", "seepage_pair", "vand_viscosity",
-               "concentration", "smagorinsky_nu", "artificial_pair"):
+               "concentration", "smagorinsky_nu", "artificial_pair", "interface_viscosity"):
         assert fn not in src, fn
     sed_plan, _ = resolve(load_scene("erodible_dambreak2d"))
     src = _generated_source(make_passes(sed_plan))
-    for fn in ("hbp_viscosity", "yield_strength", "is_yielded", "pore_pressure", "seepage_pair", "vand_viscosity"):
+    for fn in ("hbp_viscosity", "yield_strength", "is_yielded", "pore_pressure", "seepage_pair", "vand_viscosity",
+               "interface_viscosity"):
         assert fn in src, fn
 
 

@@ -22,6 +22,7 @@ from scourhpc.effects.continuity import continuity_pair
 from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho, hydrostatic_scale
 from scourhpc.effects.eos import tait_pressure
 from scourhpc.effects.gradient_correction import corrected_gradient, moment_pair
+from scourhpc.effects.interface_viscosity import interface_viscosity
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
@@ -118,6 +119,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     SUSP = plan.suspension
     BACKP = plan.background_pressure
     GC = plan.gradient_correction
+    IFV = plan.interface_viscosity
     DIM = plan.dim
 
     @wp.func
@@ -224,27 +226,38 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         uvisc[i] = 2.0 * u - ut
 
     @wp.func
-    def grad_pair(j: int, xi: wp.vec3, ui: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec3),
-                  phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), yield_in: wp.array(dtype=float),
-                  sim: Sim, grid: Grid, g: wp.mat33, lm: wp.mat33, vols: wp.vec2):
+    def grad_pair(j: int, xi: wp.vec3, ui: wp.vec3, ph_i: int, pos: wp.array(dtype=wp.vec4),
+                  vel: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4),
+                  yield_in: wp.array(dtype=float), sim: Sim, grid: Grid, g: wp.mat33, gx: wp.mat33, lm: wp.mat33,
+                  vols: wp.vec2):
+        """One neighbour's part of the velocity gradient (eq. 3.12), g over i's own phase and the walls, gx over
+        the other mobile phases (kept apart only with the interface-viscosity effect), the moment matrix and the volumes."""
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
         if r2 < sim.support2:
-            jt = jtab[phase[j]]
+            ph_j = phase[j]
+            jt = jtab[ph_j]
             vol_j = jt[0] / pj[3]
             if wp.static(SUSP):  # eq. 3.40: volumes of yielded saturated sediment over all volumes in 2h
                 vols += wp.vec2(vol_j, vol_j * jt[2] * yield_in[j])
             if r2 > 0.0:
                 q = wp.sqrt(r2) * sim.inv_h
                 gw = wendland_f(q, sim.ad, sim.inv_h2) * xij
-                g += vol_j * wp.outer(vel[j] - ui, gw)
-                if wp.static(GC):
-                    lm += moment_pair(vol_j, xij, gw)
-        return g, lm, vols
+                dg = vol_j * wp.outer(vel[j] - ui, gw)
+                own = int(1)
+                if wp.static(IFV):  # j of another mobile phase (the interface-viscosity effect)
+                    if ph_j != ph_i and jt[3] < 0.5:
+                        gx += dg
+                        own = 0
+                if own == 1:
+                    g += dg
+                    if wp.static(GC):
+                        lm += moment_pair(vol_j, xij, gw)
+        return g, gx, lm, vols
 
     @wp.func
-    def constitutive(eps: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2, sim: Sim,
+    def constitutive(eps: wp.mat33, eps_y: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2, sim: Sim,
                      a_i: wp.vec3, y_old: float, decide: int):
         """Viscosity of particle i and its yielded flag: Newtonian (3.13) + LES (3.14) for the liquid; for
         sediment the skeleton pressure (3.31-3.34) sets the Drucker-Prager strength (3.28-3.30), HBP gives the
@@ -269,7 +282,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             if wp.static(YIELD):
                 y = y_old
                 if decide == 1:
-                    y = wp.max(is_yielded(tau_y, mu_s, ii),
+                    y = wp.max(is_yielded(tau_y, mu_s, second_invariant(eps_y)),
                                (1.0 - y_old) * is_unheld(tau_y, holding_stress(rho_i, a_i, sim.hold_len)))
             if wp.static(SUSP):
                 c_v = concentration(vols[1], vols[0])
@@ -294,7 +307,9 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         ui = uvisc[i]
         lo = scan_lo(xi, grid)
         hi = scan_hi(xi, grid)
+        ph_i = phase[i]
         g = wp.mat33()
+        gx = wp.mat33()
         lm = wp.mat33()
         vols = wp.vec2()
         for cz in range(lo[2], hi[2] + 1):
@@ -304,18 +319,22 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                g, lm, vols = grad_pair(j, xi, ui, pos, uvisc, phase, jtab, yield_in, sim, grid,
-                                                        g, lm, vols)
+                                g, gx, lm, vols = grad_pair(j, xi, ui, ph_i, pos, uvisc, phase, jtab, yield_in, sim,
+                                                            grid, g, gx, lm, vols)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            g, lm, vols = grad_pair(j, xi, ui, pos, uvisc, phase, jtab, yield_in, sim, grid,
-                                                    g, lm, vols)
-        row = rows[phase[i]]
+                            g, gx, lm, vols = grad_pair(j, xi, ui, ph_i, pos, uvisc, phase, jtab, yield_in, sim,
+                                                        grid, g, gx, lm, vols)
+        row = rows[ph_i]
         if wp.static(GC):  # effects/gradient_correction.py
             g = corrected_gradient(g, lm, DIM)
         eps = strain_rate(g)  # eq. 3.12
-        mu, yld = constitutive(eps, row, p4[3], v4[3], vols, sim, acc[i], yield_in[i], decide)
+        # the yield criterion sees the shear of the whole neighbourhood, the other phase's slip included (eq. 3.30)
+        eps_y = eps
+        if wp.static(IFV):
+            eps_y = strain_rate(g + gx)
+        mu, yld = constitutive(eps, eps_y, row, p4[3], v4[3], vols, sim, acc[i], yield_in[i], decide)
         tau = (2.0 * mu) * eps  # eq. 3.13 with the particle's own viscosity
         tau_a[i] = pack_a(tau)
         tau_b[i] = pack_b(tau)
@@ -332,8 +351,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                   rho_h: float, dcoef: float, tau_i: wp.mat33, pos: wp.array(dtype=wp.vec4),
                   vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3),
-                  tau_b: wp.array(dtype=wp.vec3), uvisc: wp.array(dtype=wp.vec3), mu_i: float, sim: Sim, grid: Grid,
-                  k_i: float, acc: wp.vec3, drho: float):
+                  tau_b: wp.array(dtype=wp.vec3), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
+                  mu_i: float, sim: Sim, grid: Grid, k_i: float, acc: wp.vec3, drho: float):
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
@@ -366,7 +385,15 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                     # with this pair term the channel profile is within 3.2 % (Newtonian) of the analytic one.
                     acc += (m_j * 2.0 * mu_i / (rho_i * rho_j) * wp.dot(xij, gw) / (r2 + sim.eta2_av)) * (ui - uvisc[j])
                 else:
-                    acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5, tau part
+                    if wp.static(IFV):  # a pair of two mobile phases: the interface-viscosity effect's Morris term
+                        if ph_j != ph_i and jt[3] < 0.5:
+                            mu_ij = interface_viscosity(mu_i, mu_eff[j])
+                            acc += (m_j * 2.0 * mu_ij / (rho_i * rho_j) * wp.dot(xij, gw) / (r2 + sim.eta2_av)) * (
+                                ui - uvisc[j])
+                        else:
+                            acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5
+                    else:
+                        acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5
             if wp.static(AV):
                 acc += artificial_pair(sim.alpha, sim.h, m_j, c_i, jt[1], rho_i, rho_j, uij, xij, r2, sim.eta2_av,
                                        gw)
@@ -418,14 +445,14 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
                                 acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i,
-                                                      pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i,
-                                                      acc, drho)
+                                                      pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim,
+                                                      grid, k_i, acc, drho)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
                             acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i, pos,
-                                                  vel, phase, jtab, tau_a, tau_b, uvisc, mu_i, sim, grid, k_i, acc,
-                                                  drho)
+                                                  vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim, grid,
+                                                  k_i, acc, drho)
         if wp.static(GRAV):
             acc += sim.gravity
         acc_out[i] = acc

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# One lent-GPU measurement batch (run from the repo root on the device machine, PYTHONPATH set, $OUT given).
+#   bash workflows/bench/device_batch.sh A      device-step modes, dambreak3d laminar timings, H1-H4 gauges to 2 s
+#   bash workflows/bench/device_batch.sh erodible MODE [SECONDS]   erodible_dambreak2d dx=0.005 to 1 s (resumable)
+#   bash workflows/bench/device_batch.sh collapse MODE [SECONDS]   sediment_collapse2d dx=0.002 to 0.64 s (resumable)
+# Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
+# what finished (the device returns at most 8 files). Long runs live under /tmp/runs and resume on the next call.
+set -u
+OUT=${OUT:?}
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$OUT/gpu.txt" 2>&1
+pack() { tar czf "$OUT/$1.tgz" -C "$2" . 2>/dev/null; }
+item() {  # name seconds command...
+  local name=$1 secs=$2; shift 2
+  mkdir -p "/tmp/res/$name"
+  echo "== $name ($(date +%T))" | tee -a "$OUT/log.txt"
+  timeout "$secs" "$@" > "/tmp/res/$name/stdout.txt" 2>&1; echo "rc=$?" >> "/tmp/res/$name/stdout.txt"
+  tail -25 "/tmp/res/$name/stdout.txt" >> "$OUT/log.txt"
+  pack "$name" "/tmp/res/$name"
+}
+long_run() {  # scene dx end mode seconds: each call is a new segment that resumes from the last one's snapshot
+  local scene=$1 dx=$2 end=$3 mode=$4 secs=$5 root=/tmp/runs/$1
+  mkdir -p "$root"
+  local k prev resume=()
+  k=$(ls -d "$root"/seg*/ 2>/dev/null | wc -l)
+  for ((j = k - 1; j >= 0; j--)); do  # the newest segment that wrote a snapshot
+    prev=$root/seg$j
+    ls "$prev"/particles/snap_*.h5 >/dev/null 2>&1 && { resume=(--resume "$prev"); break; }
+  done
+  local dir=$root/seg$k
+  echo "== $scene seg$k $mode resume=${resume[*]:-none} ($(date +%T))" | tee -a "$OUT/log.txt"
+  SCOURHPC_DEVICE_STEPS=$mode timeout "$secs" python3 -m scourhpc run "$scene" --device cuda:0 --no-progress \
+    --set scene.dx="$dx" --set scene.end_time="$end" --set output.snapshot_interval=0.02 \
+    --out "$dir" "${resume[@]}" > "$dir.log" 2>&1
+  echo "rc=$?" >> "$dir.log"
+  tail -30 "$dir.log" >> "$OUT/log.txt"
+  rm -rf "/tmp/pack/$scene" && mkdir -p "/tmp/pack/$scene"
+  for d in "$root"/seg*; do
+    [ -d "$d" ] || continue
+    mkdir -p "/tmp/pack/$scene/${d##*/}"
+    cp "$d"/*.nc "$d"/*.json "$d.log" "/tmp/pack/$scene/${d##*/}/" 2>/dev/null
+  done
+  ls -t "$dir"/particles/snap_*.h5 2>/dev/null | head -1 | xargs -r -I{} cp {} "/tmp/pack/$scene/"
+  pack "$scene" "/tmp/pack/$scene"
+}
+case "${1:-A}" in
+  A)
+    item device_steps 240 python3 workflows/bench/device_steps.py \
+      --cases collapse:0.002:0.003 erodible:0.005:0.003 --modes off plain graph --out /tmp/res/device_steps
+    item laminar3d 150 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 0.006 --settings laminar --steps 20 \
+      --out /tmp/res/laminar3d
+    item gauges3d 200 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 --settings artificial --steps 5 \
+      --gauges-to 2.0 --out /tmp/res/gauges3d
+    ;;
+  erodible) long_run erodible_dambreak2d 0.005 1.0 "${2:-graph}" "${3:-540}" ;;
+  collapse) long_run sediment_collapse2d 0.002 0.64 "${2:-graph}" "${3:-540}" ;;
+esac
+echo "done $(date +%T)" >> "$OUT/log.txt"

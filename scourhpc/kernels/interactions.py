@@ -231,7 +231,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                   yield_in: wp.array(dtype=float), sim: Sim, grid: Grid, g: wp.mat33, gx: wp.mat33, lm: wp.mat33,
                   vols: wp.vec2):
         """One neighbour's part of the velocity gradient (eq. 3.12), g over i's own phase and the walls, gx over
-        the other mobile phases (kept apart only with the interface-viscosity effect), the moment matrix and the volumes."""
+        the other mobile phases (kept apart only with the interface-viscosity effect), the moment matrix and the
+        volumes."""
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)

@@ -1,6 +1,6 @@
 """Dry granular column collapse (paper section 5.2, Bui et al. 2008): deposit slope, runout and yielded region.
 
-  python workflows/bench/collapse.py [--dx 0.002] [--end 0.64] [--device auto] [--out DIR]
+  python workflows/bench/collapse.py [--dx 0.002] [--end 0.64] [--device auto] [--out DIR] [--set K=V] [--tag T]
 
 Runs `sediment_collapse2d` (default dx = 0.002 m, the paper's 5000 particles) from rest to --end, then prints
 and writes (collapse_<dx>.json under --out) the deposit metrics of `deposit_metrics`: the slope of the free
@@ -61,18 +61,20 @@ def main() -> None:
     ap.add_argument("--end", type=float, default=0.64)
     ap.add_argument("--device", default="auto")
     ap.add_argument("--out", default=os.environ.get("OUT", "workflows/bench/results"))
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override (repeatable)")
+    ap.add_argument("--tag", default="", help="suffix of the result names")
     a = ap.parse_args()
     dev = pick_device(a.device)
-    scene = load_scene("sediment_collapse2d", [f"scene.dx={a.dx}", f"scene.end_time={a.end}"])
+    scene = load_scene("sediment_collapse2d", [f"scene.dx={a.dx}", f"scene.end_time={a.end}", *a.set])
     s = Solver(scene, dev)
     out = Path(a.out)
     t0 = time.perf_counter()
-    info = s.run(out / f"collapse_dx{a.dx:g}", progress=False)
+    info = s.run(out / f"collapse_dx{a.dx:g}{a.tag}", progress=False)
     wall = time.perf_counter() - t0
     m = deposit_metrics(s.state.host(), s.model.table.names.index("sand"), a.dx)
     res = {"dx": a.dx, "end": a.end, "device": dev, "status": info["status"], "steps": info["steps"],
-           "wall_s": wall, "particles": int(s.state.n), **m}
-    (out / f"collapse_dx{a.dx:g}.json").write_text(json.dumps(res, indent=1))
+           "wall_s": wall, "particles": int(s.state.n), "set": a.set, **m}
+    (out / f"collapse_dx{a.dx:g}{a.tag}.json").write_text(json.dumps(res, indent=1))
     print(json.dumps(res, indent=1))
 
 

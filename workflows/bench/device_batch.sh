@@ -44,9 +44,9 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
 }
 case "${1:-A}" in
   A)
-    item device_steps 240 python3 workflows/bench/device_steps.py \
+    item device_steps 180 python3 workflows/bench/device_steps.py \
       --cases collapse:0.002:0.003 erodible:0.005:0.003 --modes off plain graph --out /tmp/res/device_steps
-    item laminar3d 150 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 0.006 --settings laminar --steps 20 \
+    item laminar3d 110 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 0.006 --settings laminar --steps 20 \
       --out /tmp/res/laminar3d
     item gauges3d 200 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 --settings artificial --steps 5 \
       --gauges-to 2.0 --out /tmp/res/gauges3d

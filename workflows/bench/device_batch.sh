@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One lent-GPU measurement batch (run from the repo root on the device machine, PYTHONPATH set, $OUT given).
-#   bash workflows/bench/device_batch.sh A      device-step modes, dambreak3d laminar timings, H1-H4 gauges to 2 s
+#   bash workflows/bench/device_batch.sh A [ITEM]  device-step modes, dambreak3d laminar timings, H1-H4 gauges to 2 s
 #   bash workflows/bench/device_batch.sh erodible MODE [SECONDS]   erodible_dambreak2d dx=0.005 to 1 s (resumable)
 #   bash workflows/bench/device_batch.sh collapse MODE [SECONDS]   sediment_collapse2d dx=0.002 to 0.64 s (resumable)
 # Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
@@ -9,8 +9,10 @@ set -u
 OUT=${OUT:?}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$OUT/gpu.txt" 2>&1
 pack() { tar czf "$OUT/$1.tgz" -C "$2" . 2>/dev/null; }
+ONLY=${2:-}  # A [ITEM]: run only that item of A
 item() {  # name seconds command...
   local name=$1 secs=$2; shift 2
+  [ -n "$ONLY" ] && [ "$ONLY" != "$name" ] && return
   mkdir -p "/tmp/res/$name"
   echo "== $name ($(date +%T))" | tee -a "$OUT/log.txt"
   timeout "$secs" "$@" > "/tmp/res/$name/stdout.txt" 2>&1; echo "rc=$?" >> "/tmp/res/$name/stdout.txt"

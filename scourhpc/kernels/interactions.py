@@ -379,22 +379,20 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                 p_j += sim.p_back
             acc += pressure_pair(m_j, p_i, p_j, rho_i, rho_j, gw)  # eq. 3.5, -p part
             if wp.static(LAM):
+                # fluid-wall pair: Morris et al. (1997) viscous term against the wall's mirror-ghost velocity.
+                # The stress form with the walls' own tau extends tau evenly across the wall, which cancels the
+                # stress divergence at the first fluid layer (measured: 80 % slip in poiseuille_bingham2d);
+                # with this pair term the channel profile is within 3.2 % (Newtonian) of the analytic one.
+                mu_m = float(-1.0)  # the pair's Morris viscosity; < 0: the stress form of eq. 3.5
                 if jt[3] > 0.5 and mu_i > 0.0:
-                    # fluid-wall pair: Morris et al. (1997) viscous term against the wall's mirror-ghost velocity.
-                    # The stress form with the walls' own tau extends tau evenly across the wall, which cancels the
-                    # stress divergence at the first fluid layer (measured: 80 % slip in poiseuille_bingham2d);
-                    # with this pair term the channel profile is within 3.2 % (Newtonian) of the analytic one.
-                    acc += (m_j * 2.0 * mu_i / (rho_i * rho_j) * wp.dot(xij, gw) / (r2 + sim.eta2_av)) * (ui - uvisc[j])
+                    mu_m = mu_i
+                if wp.static(IFV):  # a pair of two mobile phases: the interface-viscosity effect's harmonic mean
+                    if ph_j != ph_i and jt[3] < 0.5:
+                        mu_m = interface_viscosity(mu_i, mu_eff[j])
+                if mu_m >= 0.0:
+                    acc += (m_j * 2.0 * mu_m / (rho_i * rho_j) * wp.dot(xij, gw) / (r2 + sim.eta2_av)) * (ui - uvisc[j])
                 else:
-                    if wp.static(IFV):  # a pair of two mobile phases: the interface-viscosity effect's Morris term
-                        if ph_j != ph_i and jt[3] < 0.5:
-                            mu_ij = interface_viscosity(mu_i, mu_eff[j])
-                            acc += (m_j * 2.0 * mu_ij / (rho_i * rho_j) * wp.dot(xij, gw) / (r2 + sim.eta2_av)) * (
-                                ui - uvisc[j])
-                        else:
-                            acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5
-                    else:
-                        acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5
+                    acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5, tau part
             if wp.static(AV):
                 acc += artificial_pair(sim.alpha, sim.h, m_j, c_i, jt[1], rho_i, rho_j, uij, xij, r2, sim.eta2_av,
                                        gw)

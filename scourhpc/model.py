@@ -68,8 +68,9 @@ class Model:
 
     def dt_limits(self, f_max: float, nu_max: float | None = None) -> dict[str, float]:
         """The three limits of eq. 3.9: force, sound speed (Co = scene.courant), viscous (scene.viscous_number).
-        `nu_max` is the largest apparent kinematic viscosity of the particles that move (the stress pass measures
-        it: unyielded sediment and walls have du/dt = 0 and cannot go unstable by viscous diffusion)."""
+        `nu_max` is the largest apparent kinematic viscosity the stress pass measures over the particles that move
+        and the un-yielded sediment next to one that takes its stress (eq. 3.5); walls and plugs inside plugs
+        have du/dt = 0 and act on nothing that moves, so they cannot go unstable by viscous diffusion."""
         s = self.scene
         h = s.h
         nu = self.nu_max if nu_max is None else nu_max

@@ -129,20 +129,21 @@ def _generated_source(passes) -> str:
 
 @pytest.mark.slow
 def test_sediment_collapse_fails_from_rest(tmp_path):
-    """sediment_collapse2d at dx = 0.005 m (800 particles) for the first 0.08 s: the lithostatic column at rest
+    """sediment_collapse2d at dx = 0.005 m (800 particles) for the first 0.1 s: the lithostatic column at rest
     must fail at its free face (holding-stress onset, effects/yield_dp.py) while its lower back corner stays
     (mostly) unyielded and at rest; finite, mass exact. Before the onset rule nothing ever yielded (the front
-    stayed at 0.2 m). The full collapse (deposit slope 16.2 deg at dx = 0.005 after 0.64 s, 132 454 steps,
-    14 min of one CPU core; paper 16 deg) is the benchmark workflows/bench/collapse.py. Measured here on the
-    dev VM (13 273 steps, 74 s): runout 0.2087 m, 40 % yielded, max speed 0.39 m/s."""
+    stayed at 0.2 m). The full collapse (deposit slope 16.5 deg at dx = 0.005 after 0.64 s; paper 16 deg) is the
+    benchmark workflows/bench/collapse.py. Measured here on the dev VM: runout 0.2090 m, 42 % yielded, max speed
+    0.39 m/s at 0.1 s. (Until session 7 the test stopped at 0.08 s with these figures; the viscous limit now
+    counts plugs next to moving sediment, dt is ~45 % smaller, and the failure starts ~0.02 s later.)"""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
     from collapse import deposit_metrics
 
     dx = 0.005
-    scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.08",
-                                               "output.profile_times=[0.0, 0.08]"])
+    scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.1",
+                                               "output.profile_times=[0.0, 0.1]"])
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"

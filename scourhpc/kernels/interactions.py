@@ -229,10 +229,10 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     def grad_pair(j: int, xi: wp.vec3, ui: wp.vec3, ph_i: int, pos: wp.array(dtype=wp.vec4),
                   vel: wp.array(dtype=wp.vec3), phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4),
                   yield_in: wp.array(dtype=float), sim: Sim, grid: Grid, g: wp.mat33, gx: wp.mat33, lm: wp.mat33,
-                  vols: wp.vec2):
+                  vols: wp.vec2, feel: float):
         """One neighbour's part of the velocity gradient (eq. 3.12), g over i's own phase and the walls, gx over
         the other mobile phases (kept apart only with the interface-viscosity effect), the moment matrix and the
-        volumes."""
+        volumes; with the yield criterion, feel = 1 once a neighbour that moves takes i's stress (eq. 3.5)."""
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
@@ -242,6 +242,12 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             vol_j = jt[0] / pj[3]
             if wp.static(SUSP):  # eq. 3.40: volumes of yielded saturated sediment over all volumes in 2h
                 vols += wp.vec2(vol_j, vol_j * jt[2] * yield_in[j])
+            if wp.static(YIELD):  # j moves (not a wall, not un-yielded sediment) and takes i's stress
+                mv = (1.0 - jt[3]) * (1.0 - jt[2] * (1.0 - yield_in[j]))
+                if wp.static(IFV):  # across phases the interface pair carries the harmonic-mean viscosity
+                    if ph_j != ph_i:
+                        mv = 0.0
+                feel = wp.max(feel, mv)
             if r2 > 0.0:
                 q = wp.sqrt(r2) * sim.inv_h
                 gw = wendland_f(q, sim.ad, sim.inv_h2) * xij
@@ -255,7 +261,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                     g += dg
                     if wp.static(GC):
                         lm += moment_pair(vol_j, xij, gw)
-        return g, gx, lm, vols
+        return g, gx, lm, vols, feel
 
     @wp.func
     def constitutive(eps: wp.mat33, eps_y: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2, sim: Sim,
@@ -313,6 +319,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         gx = wp.mat33()
         lm = wp.mat33()
         vols = wp.vec2()
+        feel = float(0.0)
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
                 if row_gap2(xi, cy, cz, grid) < sim.support2:
@@ -320,13 +327,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                g, gx, lm, vols = grad_pair(j, xi, ui, ph_i, pos, uvisc, phase, jtab, yield_in, sim,
-                                                            grid, g, gx, lm, vols)
+                                g, gx, lm, vols, feel = grad_pair(j, xi, ui, ph_i, pos, uvisc, phase, jtab,
+                                                                  yield_in, sim, grid, g, gx, lm, vols, feel)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            g, gx, lm, vols = grad_pair(j, xi, ui, ph_i, pos, uvisc, phase, jtab, yield_in, sim,
-                                                        grid, g, gx, lm, vols)
+                            g, gx, lm, vols, feel = grad_pair(j, xi, ui, ph_i, pos, uvisc, phase, jtab, yield_in,
+                                                              sim, grid, g, gx, lm, vols, feel)
         row = rows[ph_i]
         if wp.static(GC):  # effects/gradient_correction.py
             g = corrected_gradient(g, lm, DIM)
@@ -339,8 +346,10 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         tau = (2.0 * mu) * eps  # eq. 3.13 with the particle's own viscosity
         tau_a[i] = pack_a(tau)
         tau_b[i] = pack_b(tau)
-        # viscous time-step limit (eq. 3.9) over particles that move: walls and unyielded sediment do not
-        moving = row.mobile * (1.0 - row.sed * (1.0 - yld))
+        # viscous time-step limit (eq. 3.9) over the particles whose viscosity diffuses a velocity that is
+        # integrated: those that move, and un-yielded sediment next to one that takes its stress (eq. 3.5: the
+        # plug's apparent viscosity acts on that neighbour). Walls and plugs inside plugs do not count.
+        moving = row.mobile * (1.0 - row.sed * (1.0 - wp.max(yld, feel)))
         nu_dt[i] = moving * mu / p4[3]
         mu_eff[i] = mu
         yield_out[i] = yld

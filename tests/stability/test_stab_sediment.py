@@ -490,3 +490,31 @@ def test_fault_between_checks(case, tmp_path):
     print(f"\n{case}: NaN at step {CE + 3}: {dg['check']} at {dg['step']}")
 
 
+
+
+# ------------------------------------------------------------------------------------ a much stronger bed
+def test_stiff_cohesive_bed_stays_put(tmp_path):
+    """erodible_dambreak2d with cohesion 1e5 Pa (a stiff clay, 1000x the paper's) at dx = 0.04 m for 0.015 s:
+    the plugs' apparent viscosity (tau_y m ~ 1.2e6 Pa s) acts on their moving neighbours through eq. 3.5, so the
+    viscous limit must count them (kernels/interactions.py stress). Measured on the dev VM: 7 075 steps, 30 s,
+    the bed at <= 1.0 mm/s. Without the rule the monitor stops the run as unstable (with checks only at the
+    outputs it ends after 150 steps with the bed thrown about at 0.26 m/s; at dx = 0.02 it went non-finite at
+    7.3 ms). Bound: the sediment stays under 1 cm/s and the common checks hold."""
+    d = scene_dict("erodible_dambreak2d", ["scene.dx=0.04", "scene.end_time=0.015", f"stability.check_every={CE}",
+                                           "output.profile_dx=0.04", "output.profile_times=[0.0]",
+                                           "output.snapshot_interval=0.015", "phases.sediment.cohesion=1.0e5"])
+    s = solver_for(d)
+    ini = initial_of(s)
+    sed = s.model.table.names.index("sediment")
+
+    def probe(s, r):
+        h = s.state.host()
+        return float(np.max(np.linalg.norm(h["velocity"][h["phase"] == sed], axis=1)))
+
+    rec = sample_at_checks(s, probe)
+    info = s.run(tmp_path / "run", progress=False)
+    assert info["status"] == "completed", info.get("diagnostic")
+    assert_healthy(s.state.host(), s.model.table, s.scene.stability.density_band, ini, info.get("outflow"), info,
+                   "stiff bed")
+    print(f"\nstiff bed: {info['steps']} steps, sediment speed max {max(rec):.2e} m/s")
+    assert max(rec) < 0.01

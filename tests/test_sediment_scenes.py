@@ -128,22 +128,50 @@ def _generated_source(passes) -> str:
 
 
 @pytest.mark.slow
+def test_collapse_onset_does_not_depend_on_dt(tmp_path):
+    """The column's failure at 0.04 s is the same with the viscous number halved (every step half as long).
+    Measured on the dev VM: max speed 0.192 / 0.192 m/s, yielded 43 / 44 %, runout 0.2017 / 0.2018 m. Before
+    the holding test applied to yielded particles too (effects/yield_dp.py), the run at dt / 2 did not fail at
+    all within 0.12 s (4 mm/s, 5-8 % yielded) while the one at dt did."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
+    from collapse import deposit_metrics
+
+    dx, out = 0.005, []
+    for vn in (0.125, 0.0625):
+        scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.04",
+                                                   "output.profile_times=[0.0]", f"scene.viscous_number={vn}"])
+        s = Solver(scene, "cpu")
+        info = s.run(tmp_path / f"vn{vn}", progress=False)
+        assert info["status"] == "completed"
+        out.append((info["steps"], deposit_metrics(s.state.host(), s.model.table.names.index("sand"), dx)))
+    (n1, a), (n2, b) = out
+    print(f"\nonset at dt: {n1} steps, {a}\nonset at dt/2: {n2} steps, {b}")
+    assert n2 > 1.8 * n1  # the second run did take half-length steps
+    assert a["max_speed"] > 0.1 and b["max_speed"] > 0.1  # both have failed
+    assert abs(a["max_speed"] / b["max_speed"] - 1) < 0.1
+    assert abs(a["yielded_fraction"] - b["yielded_fraction"]) < 0.05
+    assert abs(a["runout_m"] - b["runout_m"]) < 0.1 * dx
+
+
+@pytest.mark.slow
 def test_sediment_collapse_fails_from_rest(tmp_path):
-    """sediment_collapse2d at dx = 0.005 m (800 particles) for the first 0.1 s: the lithostatic column at rest
+    """sediment_collapse2d at dx = 0.005 m (800 particles) for the first 0.08 s: the lithostatic column at rest
     must fail at its free face (holding-stress onset, effects/yield_dp.py) while its lower back corner stays
     (mostly) unyielded and at rest; finite, mass exact. Before the onset rule nothing ever yielded (the front
-    stayed at 0.2 m). The full collapse (deposit slope 16.5 deg at dx = 0.005 after 0.64 s; paper 16 deg) is the
-    benchmark workflows/bench/collapse.py. Measured here on the dev VM: runout 0.2090 m, 42 % yielded, max speed
-    0.39 m/s at 0.1 s. (Until session 7 the test stopped at 0.08 s with these figures; the viscous limit now
-    counts plugs next to moving sediment, dt is ~45 % smaller, and the failure starts ~0.02 s later.)"""
+    stayed at 0.2 m). The full collapse (deposit slope at dx = 0.005 after 0.64 s; paper 16 deg) is the
+    benchmark workflows/bench/collapse.py. Measured here on the dev VM (session 7): runout 0.2090 m, 41 %
+    yielded, max speed 0.41 m/s; the same to 0.1 mm with the viscous number halved (dt / 2), which
+    test_collapse_onset_does_not_depend_on_dt checks at 0.04 s."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
     from collapse import deposit_metrics
 
     dx = 0.005
-    scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.1",
-                                               "output.profile_times=[0.0, 0.1]"])
+    scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.08",
+                                               "output.profile_times=[0.0, 0.08]"])
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"

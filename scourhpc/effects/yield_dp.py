@@ -16,8 +16,12 @@ tau_hold = rho |a| h / 2, and an un-yielded particle yields when tau_hold > tau_
 a lithostatic column (h = 1.5 dx) this gives tau_hold = 1.4 tau_y for phi = 19.8 deg: the face fails, as a
 cohesionless face must; for a particle in the surface layer of a slope (a = g sin(theta) along it,
 p = rho g cos(theta) dx / 2) it is tan(theta) > -alpha dx / h. Deeper particles are released by the strain rate
-of the moving layer above them (eq. 3.30). A particle at rest in equilibrium (a = 0) stays un-yielded, and a
-yielded particle un-yields by the rate criterion only.
+of the moving layer above them (eq. 3.30). A particle at rest in equilibrium (a = 0) stays un-yielded. A
+particle is yielded while either test says so: the holding test applies to yielded particles too, so a released
+face stays released while it still accelerates. (Until session 7 it applied to un-yielded particles only; a
+released particle then had to pass the rate criterion one step later with the speed a dt gained in that step,
+so the onset depended on dt: at half the time step the column did not fail within 0.12 s. Now the onset of
+sediment_collapse2d is the same at dt and dt / 2 to 0.1 mm, BENCHMARKS.md.)
 """
 
 from __future__ import annotations

@@ -289,8 +289,11 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             if wp.static(YIELD):
                 y = y_old
                 if decide == 1:
+                    # yielded while the rate criterion holds or the skeleton cannot hold the particle; the
+                    # holding test applies to yielded particles too, so a released face stays released while it
+                    # accelerates (with it on un-yielded particles only, the onset depended on dt)
                     y = wp.max(is_yielded(tau_y, mu_s, second_invariant(eps_y)),
-                               (1.0 - y_old) * is_unheld(tau_y, holding_stress(rho_i, a_i, sim.hold_len)))
+                               is_unheld(tau_y, holding_stress(rho_i, a_i, sim.hold_len)))
             if wp.static(SUSP):
                 c_v = concentration(vols[1], vols[0])
                 if y > 0.5 and c_v < row.c_threshold:

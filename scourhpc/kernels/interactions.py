@@ -143,6 +143,20 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         return acc
 
     @wp.func
+    def wall_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                  phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
+                  acc: wp.vec4) -> wp.vec4:
+        """shepard_pair for a wall particle j: its prescribed velocity with its SPH weight."""
+        pj = pos[j]
+        xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
+        r2 = wp.dot(xij, xij)
+        if r2 < sim.support2:
+            w = rows[phase[j]].mass / pj[3] * wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
+            vj = vel[j]
+            acc += wp.vec4(w * vj[0], w * vj[1], w * vj[2], w)
+        return acc
+
+    @wp.func
     def mirror_pair(j: int, xm: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
                     phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
                     s0: wp.vec4, sd: wp.vec3, sdd: wp.mat33, sud: wp.mat33, ulo: wp.vec3, uhi: wp.vec3):
@@ -477,7 +491,10 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         with its surroundings) but is carried as a rigid plug, at the Shepard average velocity of the sediment
         around it (itself included). A plug inside a resting bed is at rest; a plug that moves with its
         neighbours keeps its velocity; one coasting through a resting bed is stopped by it (no ploughing).
-        Written over uvisc of un-yielded sediment after the rates pass, where the integrator reads it."""
+        A plug with no yielded neighbour also counts the walls it touches (at their velocity): without them the
+        dragged top of a bed spread its motion through the whole bed, through the end walls' reach (BENCHMARKS.md,
+        "The un-yielded bed"); next to yielded sediment it follows the sediment alone, so a failing face is not
+        pinned. Written over uvisc of un-yielded sediment after the rates pass, where the integrator reads it."""
         i = wp.tid()
         row = rows[phase[i]]
         if row.sed < 0.5 or yielded[i] > 0.5:
@@ -487,6 +504,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         lo = scan_lo(xi, grid)
         hi = scan_hi(xi, grid)
         acc = wp.vec4()
+        wacc = wp.vec4()
+        nyld = int(0)
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
                 if row_gap2(xi, cy, cz, grid) < sim.support2:
@@ -496,11 +515,21 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                             for j in range(rr[0], rr[1]):
                                 if rows[phase[j]].sed > 0.5:
                                     acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+                                    if yielded[j] > 0.5:
+                                        nyld += 1
+                                elif rows[phase[j]].mobile < 0.5:
+                                    wacc = wall_pair(j, xi, pos, vel, phase, rows, sim, grid, wacc)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
                             if rows[phase[j]].sed > 0.5:
                                 acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+                                if yielded[j] > 0.5:
+                                    nyld += 1
+                            elif rows[phase[j]].mobile < 0.5:
+                                wacc = wall_pair(j, xi, pos, vel, phase, rows, sim, grid, wacc)
+        if nyld == 0:  # a plug inside plugs is held by the walls it touches
+            acc += wacc
         uvisc[i] = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]  # acc[3] > 0: i is in its own sum
 
     return Passes(stress=stress if LAM else None, rates=rates, wall_velocity=wall_velocity if LAM else None,

@@ -132,21 +132,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     def shepard_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
                      phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
                      acc: wp.vec4) -> wp.vec4:
-        pj = pos[j]
-        xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
-        r2 = wp.dot(xij, xij)
-        if r2 < sim.support2:
-            row = rows[phase[j]]
-            w = row.mobile * row.mass / pj[3] * wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
-            vj = vel[j]
-            acc += wp.vec4(w * vj[0], w * vj[1], w * vj[2], w)
-        return acc
-
-    @wp.func
-    def wall_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
-                  phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
-                  acc: wp.vec4) -> wp.vec4:
-        """shepard_pair for a wall particle j: its prescribed velocity with its SPH weight."""
+        """j's velocity with its SPH weight (m_j / rho_j) W_ij, and that weight, added to acc (a wall j brings its
+        prescribed velocity)."""
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
@@ -155,6 +142,20 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             vj = vel[j]
             acc += wp.vec4(w * vj[0], w * vj[1], w * vj[2], w)
         return acc
+
+    @wp.func
+    def plug_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                  phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), yielded: wp.array(dtype=float),
+                  sim: Sim, grid: Grid, acc: wp.vec4, wacc: wp.vec4, nyld: int):
+        """One neighbour of a plug: sediment into acc (counting the yielded ones), walls into wacc."""
+        row = rows[phase[j]]
+        if row.sed > 0.5:
+            acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+            if yielded[j] > 0.5:
+                nyld += 1
+        elif row.mobile < 0.5:
+            wacc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, wacc)
+        return acc, wacc, nyld
 
     @wp.func
     def mirror_pair(j: int, xm: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
@@ -513,21 +514,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                if rows[phase[j]].sed > 0.5:
-                                    acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
-                                    if yielded[j] > 0.5:
-                                        nyld += 1
-                                elif rows[phase[j]].mobile < 0.5:
-                                    wacc = wall_pair(j, xi, pos, vel, phase, rows, sim, grid, wacc)
+                                acc, wacc, nyld = plug_pair(j, xi, pos, vel, phase, rows, yielded, sim, grid, acc,
+                                                            wacc, nyld)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            if rows[phase[j]].sed > 0.5:
-                                acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
-                                if yielded[j] > 0.5:
-                                    nyld += 1
-                            elif rows[phase[j]].mobile < 0.5:
-                                wacc = wall_pair(j, xi, pos, vel, phase, rows, sim, grid, wacc)
+                            acc, wacc, nyld = plug_pair(j, xi, pos, vel, phase, rows, yielded, sim, grid, acc, wacc,
+                                                        nyld)
         if nyld == 0:  # a plug inside plugs is held by the walls it touches
             acc += wacc
         uvisc[i] = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]  # acc[3] > 0: i is in its own sum

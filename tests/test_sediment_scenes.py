@@ -114,6 +114,23 @@ def test_water_scene_has_no_sediment_code():
         assert fn in src, fn
 
 
+def test_kernels_compile_without_adjoint_code():
+    """No module of the solver carries backward (adjoint) kernels: they would double its compile time."""
+    from warp._src.context import ModuleBuilder
+
+    from scourhpc.kernels import integrate, neighbours, reduce, sampling
+    from scourhpc.kernels.interactions import make_passes
+    from scourhpc.kernels.shifting_pass import make_shift_kernels
+    from scourhpc.parallel import kernels as pk
+    from scourhpc.plan import resolve
+
+    plan, _ = resolve(load_scene("erodible_dambreak2d"))
+    kernels = [make_passes(plan).rates, make_shift_kernels(False, False).shift, integrate.predictor,
+               neighbours.gather, reduce.select_dt, sampling.sample_points, pk.sort_keys]
+    for k in kernels:
+        assert "_backward" not in ModuleBuilder(k.module, k.module.options).codegen("cpu"), k.key
+
+
 def _generated_source(passes) -> str:
     """C++ that Warp generates for the passes' modules (what gets compiled)."""
     from warp._src.context import ModuleBuilder

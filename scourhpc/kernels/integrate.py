@@ -21,8 +21,11 @@ import warp as wp
 
 from scourhpc.effects.boundary import dbc_density
 from scourhpc.effects.eos import tait_pressure
+from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow
 from scourhpc.kernels.neighbours import wrap_x
+
+wp.set_module_options(FORWARD_ONLY)
 
 
 @wp.func

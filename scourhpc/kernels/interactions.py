@@ -32,6 +32,7 @@ from scourhpc.effects.seepage import seepage_pair
 from scourhpc.effects.suspension import concentration, vand_viscosity
 from scourhpc.effects.viscosity import pack_a, pack_b, second_invariant, strain_rate, stress_pair, unpack
 from scourhpc.effects.yield_dp import holding_stress, is_unheld, is_yielded, yield_strength
+from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo
 from scourhpc.plan import Plan
 
@@ -103,7 +104,7 @@ def fast_math_for(device: str, plan: Plan | None = None) -> bool:
 
 @functools.cache
 def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
-    _OPTS = {"fast_math": fast_math}
+    _OPTS = {"fast_math": fast_math, **FORWARD_ONLY}
     LAM = plan.laminar
     AV = plan.artificial
     DEL = plan.delta_sph

@@ -15,6 +15,10 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+from scourhpc.kernels import FORWARD_ONLY
+
+wp.set_module_options(FORWARD_ONLY)
+
 
 @wp.struct
 class Grid:

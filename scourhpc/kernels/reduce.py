@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import warp as wp
 
+from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow
+
+wp.set_module_options(FORWARD_ONLY)
 
 REDUCE_THREADS = 65536
 

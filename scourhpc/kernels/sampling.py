@@ -6,8 +6,11 @@ from __future__ import annotations
 import warp as wp
 
 from scourhpc.effects.kernel import wendland_w
+from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow, Sim
 from scourhpc.kernels.neighbours import Grid, cell_range, scan_hi, scan_lo
+
+wp.set_module_options(FORWARD_ONLY)
 
 
 @wp.kernel

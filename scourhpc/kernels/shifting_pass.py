@@ -33,6 +33,7 @@ import warp as wp
 from scourhpc.effects import free_surface as fsurf
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, shift_coef, shift_vector
+from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow, Sim
 from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo, wrap_x
 from scourhpc.kernels.reduce import REDUCE_THREADS
@@ -53,7 +54,7 @@ class ShiftKernels:
 @functools.cache
 def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> ShiftKernels:
     """Kernels specialised (wp.static) by dimension and periodic x; one compiled variant per combination."""
-    _OPTS = {"fast_math": fast_math}
+    _OPTS = {"fast_math": fast_math, **FORWARD_ONLY}
     DIM3 = dim3
     PER = periodic
     FS_THR = fsurf.free_surface_threshold(3 if dim3 else 2)

@@ -12,7 +12,10 @@ from typing import Any
 
 import warp as wp
 
+from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.neighbours import Grid, cell_coord, cell_id
+
+wp.set_module_options(FORWARD_ONLY)
 
 
 @wp.kernel

@@ -7,7 +7,9 @@ and writes (collapse_<dx>.json under --out) the deposit metrics of `deposit_metr
 surface (least-squares line through the surface heights between 15 % and 85 % of the initial height; paper
 16 deg, Bui et al. 15 deg), the runout (largest x of the sediment), the height at the back wall, the yielded
 fraction and the largest speed (rest). The run directory (profiles.nc at the scene's profile times, snapshots)
-is kept under --out. tests/test_sediment_scenes.py uses `deposit_metrics` too.
+is kept under --out. With `--set output.snapshot_interval=0.08` the JSON also has the metrics of every snapshot
+(`history`, with the mean speed of the un-yielded particles): whether and when the deposit comes to rest.
+tests/test_sediment_scenes.py uses `deposit_metrics` too.
 """
 
 from __future__ import annotations
@@ -48,6 +50,21 @@ def deposit_metrics(h: dict, sed_phase: int, dx: float) -> dict:
             "max_speed": float(np.linalg.norm(h["velocity"][sed], axis=1).max()), "n_surface_fit": int(band.sum())}
 
 
+def history(run: Path, dx: float) -> list[dict]:
+    """deposit_metrics of every snapshot of a run directory, with the time and the plugs' mean speed."""
+    from scourhpc.io.snapshots import read_snapshot
+
+    rows = []
+    for f in sorted((run / "particles").glob("snap_*.h5")):
+        h, at = read_snapshot(f)
+        k = list(at["phase_names"]).index("sand")
+        plug = (h["phase"] == k) & ~h["yielded"]
+        speed = np.linalg.norm(h["velocity"][plug], axis=1)
+        rows.append({"time": float(at["time"]), **deposit_metrics(h, k, dx),
+                     "plug_mean_speed": float(speed.mean()) if plug.any() else 0.0})
+    return rows
+
+
 def main() -> None:
     import warp as wp
 
@@ -69,11 +86,15 @@ def main() -> None:
     s = Solver(scene, dev)
     out = Path(a.out)
     t0 = time.perf_counter()
-    info = s.run(out / f"collapse_dx{a.dx:g}{a.tag}", progress=False)
+    run = out / f"collapse_dx{a.dx:g}{a.tag}"
+    info = s.run(run, progress=False)
     wall = time.perf_counter() - t0
     m = deposit_metrics(s.state.host(), s.model.table.names.index("sand"), a.dx)
     res = {"dx": a.dx, "end": a.end, "device": dev, "status": info["status"], "steps": info["steps"],
-           "wall_s": wall, "particles": int(s.state.n), "set": a.set, **m}
+           "wall_s": wall, "particles": int(s.state.n), "set": a.set, **m, "history": history(run, a.dx)}
+    for r in res["history"]:
+        print(f"t = {r['time']:.3f} s  runout {r['runout_m']:.4f} m  slope {r['slope_deg']:5.1f} deg  yielded "
+              f"{r['yielded_fraction']:.3f}  max speed {r['max_speed']:.3f} m/s  plugs {r['plug_mean_speed']:.4f} m/s")
     (out / f"collapse_dx{a.dx:g}{a.tag}.json").write_text(json.dumps(res, indent=1))
     print(json.dumps(res, indent=1))
 

@@ -58,7 +58,7 @@ def history(run: Path, dx: float) -> list[dict]:
     for f in sorted((run / "particles").glob("snap_*.h5")):
         h, at = read_snapshot(f)
         k = list(at["phase_names"]).index("sand")
-        plug = (h["phase"] == k) & ~h["yielded"]
+        plug = (h["phase"] == k) & ~h.get("yielded", np.ones(len(h["phase"]), bool))
         speed = np.linalg.norm(h["velocity"][plug], axis=1)
         rows.append({"time": float(at["time"]), **deposit_metrics(h, k, dx),
                      "plug_mean_speed": float(speed.mean()) if plug.any() else 0.0})

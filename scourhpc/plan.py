@@ -31,6 +31,7 @@ class Plan:
     background_pressure: bool = False  # a constant p_b added to p in the momentum (eq. 3.5), confined flows
     gradient_correction: bool = False  # velocity gradient of eq. 3.12 corrected by the kernel moment matrix
     interface_viscosity: bool = False  # harmonic-mean viscosity for pairs of two phases (effects/interface_viscosity)
+    mirror_boundary: bool = False  # walls take the fluid pressure at their mirror points (effects/mirror_boundary)
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -53,8 +54,13 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
         Effect("eos", "eos", "always: Tait, eqs. 3.6-3.8, per phase", {}),
         Effect("pressure", "pressure", "always: stress-form momentum, eq. 3.5", {}),
     ]
-    if scene.walls:
+    mdbc = bool(scene.walls) and ph.boundary == "mdbc"
+    if scene.walls and not mdbc:
         effects.append(Effect("boundary", "boundary", f"implied by {len(scene.walls)} wall(s): DBC, section 3.2.2",
+                              {"walls": [w.name for w in scene.walls]}))
+    if mdbc:
+        effects.append(Effect("mirror_boundary", "mirror_boundary", "declared physics.boundary = \"mdbc\": wall "
+                              "pressure from the fluid at the mirror points (English et al. 2021)",
                               {"walls": [w.name for w in scene.walls]}))
     gravity = any(g != 0.0 for g in scene.gravity)
     if gravity:
@@ -111,7 +117,8 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                 delta_sph=delta,
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
                 periodic_x=periodic, background_pressure=ph.background_pressure > 0.0,
-                gradient_correction=ph.gradient_correction, interface_viscosity=ph.interface_viscosity)
+                gradient_correction=ph.gradient_correction, interface_viscosity=ph.interface_viscosity,
+                mirror_boundary=mdbc)
     return plan, effects
 
 

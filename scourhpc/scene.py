@@ -106,6 +106,7 @@ class Physics:
     background_pressure: float  # [Pa] added to p in the momentum equation only (eq. 3.5); 0 = off
     gradient_correction: bool  # strain rate from the moment-corrected velocity gradient (Bonet & Lok 1999)
     interface_viscosity: bool  # harmonic-mean viscosity across phase interfaces (effects/interface_viscosity.py)
+    boundary: str  # "dbc" (dynamic boundary particles, paper) | "mdbc" (mirror pressure, effects/mirror_boundary.py)
     sediment: dict[str, bool]  # yield, pore_pressure, rheology, seepage, suspension
 
 
@@ -533,6 +534,7 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
         background_pressure=ph.positive("background_pressure", 0.0, allow_zero=True),
         gradient_correction=ph.get("gradient_correction", bool, False),
         interface_viscosity=interface,
+        boundary=ph.get("boundary", str, "dbc", choices=("dbc", "mdbc")),
         sediment=sed_flags,
     )
     ph.done()

@@ -124,6 +124,10 @@ class Solver:
 
     def rates(self) -> None:
         m, st, c = self.model, self.state, self.cells
+        if m.passes.wall_pressure is not None:
+            with self.timer("wall_pressure"):
+                wp.launch(m.passes.wall_pressure, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
+                                                               m.sim, m.rows], outputs=[st.rhod], device=self.device)
         if m.passes.stress is not None:
             with self.timer("stress"):
                 wp.launch(m.passes.wall_velocity, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,

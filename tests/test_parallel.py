@@ -277,6 +277,38 @@ def test_overlap_face_through_an_obstacle(tmp_path):
 
 @mpi
 @pytest.mark.mpi
+def test_mirror_pressure_walls_match_one_rank(tmp_path):
+    """Mirror-pressure walls (physics.boundary = "mdbc") read the fluid around their mirror points, like the
+    wall-velocity pass: over the sill whose wall particles the slab face cuts, 2 ranks with the overlapped
+    refresh and 3 ranks without it against 1 rank, bit for bit."""
+    import tomli_w
+
+    from scourhpc.scene import load_scene_dict
+
+    d = load_scene_dict("dambreak2d")
+    d["scene"].update(dx=0.005, end_time=0.01)
+    u = [0.6, 0.0]
+    d["fluid"] = [{"phase": "water", "min": [0.0, 0.0], "max": [0.22, 0.07], "velocity": u},
+                  {"phase": "water", "min": [0.28, 0.0], "max": [0.5, 0.07], "velocity": u},
+                  {"phase": "water", "min": [0.22, 0.035], "max": [0.28, 0.07], "velocity": u}]
+    d["walls"].append({"type": "box", "name": "sill", "min": [0.22, 0.0], "max": [0.28, 0.035]})
+    d["output"].update(gauge_interval=0.005, snapshot_interval=0.005)
+    d.setdefault("physics", {})["boundary"] = "mdbc"
+    scene = tmp_path / "sill.toml"
+    scene.write_text(tomli_w.dumps(d))
+    env = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
+    r1 = mpirun(1, tmp_path / "n1", [str(scene)], env)
+    r2 = mpirun(2, tmp_path / "n2", [str(scene)], {**env, "SCOURHPC_HALO_OVERLAP": "on"})
+    r3 = mpirun(3, tmp_path / "n3", [str(scene)], {**env, "SCOURHPC_HALO_OVERLAP": "off"})
+    assert r1.returncode == 0 and r2.returncode == 0 and r3.returncode == 0, r1.stderr + r2.stderr + r3.stderr
+    assert "mirror_boundary" in {e["name"] for e in run_json(tmp_path / "n1")["effects"]}
+    for n in ("n2", "n3"):
+        dev = compare_runs(tmp_path / "n1", tmp_path / n)
+        assert all(v == 0.0 for v in dev.values()), (n, dev)
+
+
+@mpi
+@pytest.mark.mpi
 def test_shifting_matches_one_rank(tmp_path):
     """Particle shifting reads the neighbours' corrected state after the corrector: halos are refreshed there
     and made two supports deep (without the refresh the velocities differ by ~2e-3 after 100 steps)."""

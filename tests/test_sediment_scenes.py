@@ -173,6 +173,42 @@ def test_collapse_onset_does_not_depend_on_dt(tmp_path):
 
 
 @pytest.mark.slow
+def test_sediment_collapse_comes_to_rest(tmp_path):
+    """sediment_collapse2d at the coarse dx = 0.01 m (200 particles) to 0.96 s: the column fails, spreads and
+    stops. Measured on the dev VM (session 9): at rest from 0.8 s (max speed 0.3 mm/s, nothing yielded), runout
+    0.3095 m, slope 19.8 deg. With the paper's DBC walls (before physics.boundary = "mdbc") this deposit did not
+    stop before it reached the end wall at x = 0.5 m, at 8 deg."""
+    import sys
+
+    from scourhpc.io.snapshots import read_snapshot
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
+    from collapse import deposit_metrics
+
+    dx = 0.01
+    scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.96",
+                                               "output.snapshot_interval=0.16", "output.profile_times=[0.0]"])
+    s = Solver(scene, "cpu")
+    out = tmp_path / "run"
+    info = s.run(out, progress=False)
+    assert info["status"] == "completed" and info["mass_final"] == info["mass_initial"]
+    sand = s.model.table.names.index("sand")
+    hist = {}
+    for f in sorted((out / "particles").glob("snap_*.h5")):
+        h, at = read_snapshot(f)
+        for k in ("position", "velocity", "density", "pressure"):
+            assert np.all(np.isfinite(h[k])), k
+        hist[round(at["time"], 2)] = deposit_metrics(h, sand, dx)
+    print("\ncollapse at rest: " + "; ".join(f"t={t}: runout {m['runout_m']:.4f} m, slope {m['slope_deg']:.1f} deg, "
+                                            f"max speed {m['max_speed']:.4f} m/s" for t, m in hist.items()))
+    a, b = hist[0.8], hist[0.96]
+    assert b["max_speed"] < 5.0e-3 and b["yielded_fraction"] < 0.05  # at rest
+    assert abs(b["runout_m"] - a["runout_m"]) < 0.1 * dx  # and it has stopped spreading
+    assert 0.25 < b["runout_m"] < 0.4  # it ran out, and stopped well short of the end wall at 0.5 m
+    assert 15.0 < b["slope_deg"] < 25.0
+
+
+@pytest.mark.slow
 def test_sediment_collapse_fails_from_rest(tmp_path):
     """sediment_collapse2d at dx = 0.005 m (800 particles) for the first 0.08 s: the lithostatic column at rest
     must fail at its free face (holding-stress onset, effects/yield_dp.py) while its lower back corner stays

@@ -25,6 +25,7 @@ from scourhpc.effects.gradient_correction import corrected_gradient, moment_pair
 from scourhpc.effects.interface_viscosity import interface_viscosity
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
+from scourhpc.effects.mirror_boundary import tait_density, wall_pressure_value
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
 from scourhpc.effects.pressure import pressure_pair
 from scourhpc.effects.rheology import hbp_viscosity
@@ -82,11 +83,17 @@ class PhaseRow:
 
 
 class Passes:
-    def __init__(self, stress, rates, wall_velocity=None, plug_velocity=None):
+    def __init__(self, stress, rates, wall_velocity=None, plug_velocity=None, wall_pressure=None):
         self.stress = stress
         self.rates = rates
         self.wall_velocity = wall_velocity
         self.plug_velocity = plug_velocity
+        self.wall_pressure = wall_pressure
+
+    @property
+    def mirror_passes(self) -> bool:
+        """Whether a pass reads around the walls' mirror points (the MPI halo must reach past them)."""
+        return self.wall_velocity is not None or self.wall_pressure is not None
 
 
 def fast_math_for(device: str, plan: Plan | None = None) -> bool:
@@ -121,6 +128,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     BACKP = plan.background_pressure
     GC = plan.gradient_correction
     IFV = plan.interface_viscosity
+    MDBC = plan.mirror_boundary
     DIM = plan.dim
 
     @wp.func
@@ -240,6 +248,74 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             grad = (sud * inv_w - wp.outer(ub, db)) * wp.inverse(cov)  # du/d(x/h) of the weighted fit
             ut = wp.min(wp.max(ub - grad * db, ulo), uhi)
         uvisc[i] = 2.0 * u - ut
+
+    @wp.func
+    def pressure_moments(j: int, xm: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                         phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
+                         s0: wp.vec3, sd: wp.vec3, sdd: wp.mat33, spd: wp.vec3, plo: float, phi: float):
+        """Moments of the mobile particles' pressure around the mirror point xm (effects/mirror_boundary.py):
+        sum w (p, 1, rho), sum w d, sum w d d^T, sum w p d with d = (x_j - xm) / h, and the range of p."""
+        pj = pos[j]
+        dj = image(wp.vec3(pj[0], pj[1], pj[2]) - xm, grid)
+        r2 = wp.dot(dj, dj)
+        if r2 < sim.support2:
+            row = rows[phase[j]]
+            if row.mobile > 0.5:
+                w = row.mass / pj[3] * wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
+                p = vel[j][3]
+                d = dj * sim.inv_h
+                s0 += wp.vec3(w * p, w, w * pj[3])
+                sd += w * d
+                sdd += w * wp.outer(d, d)
+                spd += (w * p) * d
+                plo = wp.min(plo, p)
+                phi = wp.max(phi, p)
+        return s0, sd, sdd, spd, plo, phi
+
+    @wp.kernel(module="unique", module_options=_OPTS)
+    def wall_pressure(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                      mirror: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+                      rows: wp.array(dtype=PhaseRow), rhod: wp.array(dtype=wp.float64)):
+        """Pressure and density of the wall particles from the fluid at their mirror points (mDBC,
+        effects/mirror_boundary.py); fluid particles are left alone (the fit reads only them, so no race)."""
+        i = wp.tid()
+        row = rows[phase[i]]
+        if row.mobile > 0.5:
+            return
+        p4 = pos[i]
+        xw = wp.vec3(p4[0], p4[1], p4[2])
+        xm = xw + mirror[i]
+        lo = scan_lo(xm, grid)
+        hi = scan_hi(xm, grid)
+        s0 = wp.vec3()
+        sd = wp.vec3()
+        sdd = wp.mat33()
+        spd = wp.vec3()
+        plo = float(1.0e30)
+        phi = float(-1.0e30)
+        for cz in range(lo[2], hi[2] + 1):
+            for cy in range(lo[1], hi[1] + 1):
+                if row_gap2(xm, cy, cz, grid) < sim.support2:
+                    if wp.static(PER):
+                        for cx in range(lo[0], hi[0] + 1):
+                            rr = cell_range(starts, cx, cy, cz, grid)
+                            for j in range(rr[0], rr[1]):
+                                s0, sd, sdd, spd, plo, phi = pressure_moments(j, xm, pos, vel, phase, rows, sim,
+                                                                              grid, s0, sd, sdd, spd, plo, phi)
+                    else:
+                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
+                        for j in range(rr[0], rr[1]):
+                            s0, sd, sdd, spd, plo, phi = pressure_moments(j, xm, pos, vel, phase, rows, sim, grid,
+                                                                          s0, sd, sdd, spd, plo, phi)
+        head = float(0.0)  # rho g . (x_w - x_m): the hydrostatic rise from the mirror point to the wall particle
+        if s0[1] > 0.0:
+            head = s0[2] / s0[1] * wp.dot(sim.gravity, -mirror[i])
+        p = wall_pressure_value(wp.vec2(s0[0], s0[1]), sd, sdd, spd, -mirror[i] * sim.inv_h, plo, phi, head)
+        rho = tait_density(p, row.rho0, row.b, row.gamma)
+        rhod[i] = wp.float64(rho)
+        pos[i] = wp.vec4(p4[0], p4[1], p4[2], rho)
+        v4 = vel[i]
+        vel[i] = wp.vec4(v4[0], v4[1], v4[2], tait_pressure(rho, row.rho0, row.b, row.gamma))
 
     @wp.func
     def grad_pair(j: int, xi: wp.vec3, ui: wp.vec3, ph_i: int, pos: wp.array(dtype=wp.vec4),
@@ -483,6 +559,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         if wp.static(GRAV):
             acc += sim.gravity
         acc_out[i] = acc
+        if wp.static(MDBC):  # mirror-pressure walls take their density from the fluid, not from continuity
+            drho *= row.mobile
         drho_out[i] = drho
 
     @wp.kernel(module="unique", module_options=_OPTS)
@@ -527,4 +605,5 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         uvisc[i] = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]  # acc[3] > 0: i is in its own sum
 
     return Passes(stress=stress if LAM else None, rates=rates, wall_velocity=wall_velocity if LAM else None,
-                  plug_velocity=plug_velocity if (LAM and YIELD) else None)
+                  plug_velocity=plug_velocity if (LAM and YIELD) else None,
+                  wall_pressure=wall_pressure if MDBC else None)

@@ -280,7 +280,7 @@ class ParallelSolver(Solver):
         """Extra halo depth for the wall-velocity pass: it reads 2h around a wall's mirror point, which lies up to
         the largest mirror offset along the slab axis (walls facing the axis: end walls, obstacle faces) beyond
         the wall, so a deep halo of 2h per pass alone would cut those reads short."""
-        if self.model.passes.wall_velocity is None or particles.mirror is None or not len(particles.mirror):
+        if not self.model.passes.mirror_passes or particles.mirror is None or not len(particles.mirror):
             return 0.0
         return float(np.max(np.abs(particles.mirror[:, self.axis]), initial=0.0))
 
@@ -294,7 +294,7 @@ class ParallelSolver(Solver):
             # the band's evaluation would need the stress outputs exchanged in the middle of it
             return False, "off: the exchange mode refreshes halos between the passes of an evaluation"
         present = [k for k, v in vars(self.model.passes).items() if v is not None]
-        self._chain = (len(present), "wall_velocity" in present)  # neighbour passes; a wall-mirror pass among them
+        self._chain = (len(present), self.model.passes.mirror_passes)  # neighbour passes; a wall-mirror pass among them
         m = particles.mirror
         self._mirror_global = float(np.max(np.abs(m[:, self.axis]), initial=0.0)) if m is not None and len(m) else 0.0
         self._widths: tuple[float, float] | None = None  # (band, sub-problem) depths, per set of cuts

@@ -11,7 +11,7 @@ import numpy as np
 from scourhpc.effects import eos
 from scourhpc.effects.seepage import darcy_k, permeability_from_d50
 from scourhpc.effects.suspension import check_vand_threshold
-from scourhpc.effects.yield_dp import dp_alpha_kappa
+from scourhpc.effects.yield_dp import dp_alpha_kappa, dp_alpha_kappa_plane_strain
 from scourhpc.scene import Scene
 
 KIND_CODE = {"liquid": 0, "sediment": 1, "wall": 2}
@@ -100,7 +100,8 @@ def build_table(scene: Scene) -> PhaseTable:
         if p.yield_stress is not None:
             t.alpha_dp[k], t.kappa_dp[k] = 0.0, p.yield_stress
         else:
-            t.alpha_dp[k], t.kappa_dp[k] = dp_alpha_kappa(p.friction_angle, p.cohesion)
+            fit = dp_alpha_kappa_plane_strain if p.yield_fit == "plane_strain" else dp_alpha_kappa
+            t.alpha_dp[k], t.kappa_dp[k] = fit(p.friction_angle, p.cohesion)
         t.hbp_m[k], t.hbp_n[k] = p.hbp_m, p.hbp_n
         t.c_threshold[k] = check_vand_threshold(p.suspension_threshold)
         if liquid is not None:

@@ -41,6 +41,7 @@ class Phase:
     d50: float = 0.0  # median grain size [m], for the permeability correlation
     suspension_threshold: float = 0.3  # c_v threshold of eq. 3.42
     yield_stress: float | None = None  # constant tau_y [Pa] instead of Drucker-Prager (HBP/Bingham benchmarks)
+    yield_fit: str = "compression"  # DP cone fitted to Mohr-Coulomb: "compression" (eq. 3.29) | "plane_strain"
 
 
 @dataclass
@@ -374,6 +375,7 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
             ph.friction_angle = t.get("friction_angle", float, 30.0)
             if not 0.0 < ph.friction_angle < 90.0:
                 raise SceneError(f"phases.{pname}.friction_angle = {ph.friction_angle}: must lie in (0, 90) deg")
+            ph.yield_fit = t.get("yield_fit", str, "compression", choices=("compression", "plane_strain"))
             ph.hbp_m = t.positive("hbp_m", 100.0)
             ph.hbp_n = t.positive("hbp_n", 1.0)
             ph.porosity = t.get("porosity", float, 0.4)

@@ -132,6 +132,30 @@ def test_dp_alpha_kappa_hand_values():
         yield_dp.dp_alpha_kappa(30.0, -1.0)
 
 
+def test_dp_plane_strain_fit_hand_values():
+    alpha, kappa = yield_dp.dp_alpha_kappa_plane_strain(30.0, 100.0)  # tan 30 = 1/sqrt(3): sqrt(9 + 4) = sqrt(13)
+    assert alpha == pytest.approx(-math.sqrt(3.0) / math.sqrt(13.0), rel=1e-12)
+    assert alpha == pytest.approx(-0.48038446, rel=1e-8)
+    assert kappa == pytest.approx(300.0 / math.sqrt(13.0), rel=1e-12)
+    a19, _ = yield_dp.dp_alpha_kappa_plane_strain(19.8, 0.0)  # the collapse's sand: a friction of 18.4 deg
+    assert math.degrees(math.atan(-a19)) == pytest.approx(18.389, abs=1e-3)
+    assert abs(a19) < abs(yield_dp.dp_alpha_kappa(19.8, 0.0)[0])  # inside the compression cone of eq. 3.29
+    with pytest.raises(ValueError):
+        yield_dp.dp_alpha_kappa_plane_strain(90.0, 0.0)
+
+
+def test_yield_fit_selects_the_table_constants():
+    from scourhpc.phases import build_table
+    from scourhpc.scene import SceneError, load_scene
+
+    t = build_table(load_scene("sediment_collapse2d", ["phases.sand.yield_fit=\"plane_strain\""]))
+    assert t.alpha_dp[0] == pytest.approx(yield_dp.dp_alpha_kappa_plane_strain(19.8, 0.0)[0], rel=1e-6)
+    t = build_table(load_scene("sediment_collapse2d", ["phases.sand.yield_fit=\"compression\""]))
+    assert t.alpha_dp[0] == pytest.approx(yield_dp.dp_alpha_kappa(19.8, 0.0)[0], rel=1e-6)
+    with pytest.raises(SceneError, match="phases.sand.yield_fit"):
+        load_scene("sediment_collapse2d", ["phases.sand.yield_fit=\"cone\""])
+
+
 def test_yield_strength_matches_numpy_and_clamps_tension():
     alpha, kappa = yield_dp.dp_alpha_kappa(31.0, 100.0)
     p = RNG.uniform(-2e3, 2e4, 400)

@@ -60,6 +60,7 @@ CASES = [
     ("output.profile_times", [5.0], "output.profile_times: 5.0 must be a time in [0, scene.end_time"),
     ("output.gauge_interval", 0, "output.gauge_interval = 0.0: must be > 0"),
     ("physics.gradient_correction", "yes", "physics.gradient_correction: expected true/false, got str 'yes'"),
+    ("physics.boundary", "mirror", "physics.boundary: 'mirror' is not one of dbc, mdbc"),
 ]
 
 

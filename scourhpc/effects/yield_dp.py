@@ -44,6 +44,24 @@ def dp_alpha_kappa(phi_deg: float, c: float) -> tuple[float, float]:
     return -2.0 * math.sqrt(3.0) * s / (3.0 - s), 2.0 * math.sqrt(3.0) * c * co / (3.0 - s)
 
 
+def dp_alpha_kappa_plane_strain(phi_deg: float, c: float) -> tuple[float, float]:
+    """(alpha, kappa) of the Drucker-Prager cone fitted to Mohr-Coulomb in plane strain (Bui et al. 2008's
+    choice for 2-D soil), in the convention of eq. 3.28 (p = I1 / 3, compression positive):
+    alpha = -3 tan(phi) / sqrt(9 + 12 tan^2 phi), kappa = 3 c / sqrt(9 + 12 tan^2 phi).
+
+    Why an option (phases.<name>.yield_fit = "plane_strain"): eq. 3.29 fits the cone to Mohr-Coulomb's
+    compressive meridian, which in a 2-D (plane-strain) shear layer makes sqrt(J2) <= -alpha p a friction of
+    atan(-alpha) = 23.8 deg for phi = 19.8 deg; the plane-strain fit gives 18.4 deg, next to the 18.7 deg of
+    Mohr-Coulomb itself there (max shear <= p sin phi when the in-plane normal stresses are equal)."""
+    if not 0.0 <= phi_deg < 90.0:
+        raise ValueError(f"friction angle phi = {phi_deg} deg: use 0 <= phi < 90")
+    if c < 0.0:
+        raise ValueError(f"cohesion c = {c} Pa must be >= 0")
+    t = math.tan(math.radians(phi_deg))
+    d = math.sqrt(9.0 + 12.0 * t * t)
+    return -3.0 * t / d, 3.0 * c / d
+
+
 @wp.func
 def yield_strength(alpha: float, kappa: float, p_eff: float) -> float:
     """tau_y = -alpha p_eff + kappa, the left side of eq. 3.30 (eq. 3.22: Coulomb + cohesive parts).

@@ -154,17 +154,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
 
     @wp.func
     def plug_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
-                  phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), yielded: wp.array(dtype=float),
-                  sim: Sim, grid: Grid, acc: wp.vec4, wacc: wp.vec4, nyld: int):
-        """One neighbour of a plug: sediment into acc (counting the yielded ones), walls into wacc."""
+                  phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
+                  acc: wp.vec4) -> wp.vec4:
+        """One neighbour of a plug: sediment and walls into its Shepard mean (other phases do not carry it)."""
         row = rows[phase[j]]
-        if row.sed > 0.5:
+        if row.sed > 0.5 or row.mobile < 0.5:
             acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
-            if yielded[j] > 0.5:
-                nyld += 1
-        elif row.mobile < 0.5:
-            wacc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, wacc)
-        return acc, wacc, nyld
+        return acc
 
     @wp.func
     def mirror_pair(j: int, xm: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
@@ -571,10 +567,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         with its surroundings) but is carried as a rigid plug, at the Shepard average velocity of the sediment
         around it (itself included). A plug inside a resting bed is at rest; a plug that moves with its
         neighbours keeps its velocity; one coasting through a resting bed is stopped by it (no ploughing).
-        A plug with no yielded neighbour also counts the walls it touches (at their velocity): without them the
-        dragged top of a bed spread its motion through the whole bed, through the end walls' reach (BENCHMARKS.md,
-        "The un-yielded bed"); next to yielded sediment it follows the sediment alone, so a failing face is not
-        pinned. Written over uvisc of un-yielded sediment after the rates pass, where the integrator reads it."""
+        A plug also counts the walls it touches (at their velocity): without them the dragged top of a bed spread
+        its motion through the whole bed, through the end walls' reach (BENCHMARKS.md, "The un-yielded bed"), and
+        the plugs on the floor under a deposit's toe slid with the yielded sediment beside them (sediment_collapse2d
+        at dx = 0.01 crept at 1 cm/s; with the walls it rests, BENCHMARKS.md "Does the deposit come to rest?").
+        Until session 9 only plugs with no yielded neighbour counted them; with DBC walls, which held a deposit
+        1.6 dx off the floor, counting them always changed little. Written over uvisc of un-yielded sediment after
+        the rates pass, where the integrator reads it."""
         i = wp.tid()
         row = rows[phase[i]]
         if row.sed < 0.5 or yielded[i] > 0.5:
@@ -584,8 +583,6 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         lo = scan_lo(xi, grid)
         hi = scan_hi(xi, grid)
         acc = wp.vec4()
-        wacc = wp.vec4()
-        nyld = int(0)
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
                 if row_gap2(xi, cy, cz, grid) < sim.support2:
@@ -593,15 +590,11 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                acc, wacc, nyld = plug_pair(j, xi, pos, vel, phase, rows, yielded, sim, grid, acc,
-                                                            wacc, nyld)
+                                acc = plug_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            acc, wacc, nyld = plug_pair(j, xi, pos, vel, phase, rows, yielded, sim, grid, acc, wacc,
-                                                        nyld)
-        if nyld == 0:  # a plug inside plugs is held by the walls it touches
-            acc += wacc
+                            acc = plug_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
         uvisc[i] = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]  # acc[3] > 0: i is in its own sum
 
     return Passes(stress=stress if LAM else None, rates=rates, wall_velocity=wall_velocity if LAM else None,

@@ -35,20 +35,21 @@ def mm_errors(T: np.ndarray, Z: np.ndarray, mm: np.ndarray) -> dict:
             "mm_fit_max": float(worst[k]), "mm_fit_dT": float(shifts[k])}
 
 
-def table(ds: xr.Dataset, mm: np.ndarray) -> list[dict]:
+def table(ds: xr.Dataset, mm: np.ndarray, by: str = "viscosity") -> list[dict]:
+    """One row per (dx, `by`) member; `by` is the sweep's other dimension (viscosity, boundary, ...)."""
     T = ds.time.values * np.sqrt(2 * G / A)
     keep = T <= 3.0
     finest = ds.dx.values.min()
     rows = []
-    for visc in ds.viscosity.values:
-        zref = ds.front_position.sel(dx=finest, viscosity=visc).values / A
+    for visc in ds[by].values:
+        zref = ds.front_position.sel({"dx": finest, by: visc}).values / A
         for dx in ds.dx.values:
-            m = ds.sel(dx=dx, viscosity=visc)
+            m = ds.sel({"dx": dx, by: visc})
             Z = m.front_position.values / A
             ok = keep & np.isfinite(Z) & np.isfinite(zref)
             n = float(m.particles_per_phase.sum())
             steps, wall = float(m.steps), float(m.wall_time)
-            row = {"dx": float(dx), "a_over_dx": float(A / dx), "viscosity": str(visc), "particles": int(n),
+            row = {"dx": float(dx), "a_over_dx": float(A / dx), by: str(visc), "particles": int(n),
                    "steps": int(steps), "wall_s": wall, "particle_steps_per_s": n * steps / wall,
                    **mm_errors(T[np.isfinite(Z)], Z[np.isfinite(Z)], mm),
                    "self_rms": float(np.sqrt(np.mean((Z[ok] / zref[ok] - 1) ** 2))) if dx != finest else 0.0,
@@ -62,13 +63,14 @@ def main() -> None:
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--ref", type=Path, default=MM)
     ap.add_argument("--out", type=Path, default=Path("workflows/bench/results"))
+    ap.add_argument("--by", default="viscosity", help="the sweep's dimension besides dx (default viscosity)")
     a = ap.parse_args()
-    rows = table(xr.open_dataset(a.sweep), np.loadtxt(a.ref, delimiter=",", skiprows=1))
-    print("| dx | viscosity | particles | steps | wall [s] | particle-steps/s | vs MM: RMS / max | vs MM, fitted dT: "
+    rows = table(xr.open_dataset(a.sweep), np.loadtxt(a.ref, delimiter=",", skiprows=1), a.by)
+    print(f"| dx | {a.by} | particles | steps | wall [s] | particle-steps/s | vs MM: RMS / max | vs MM, fitted dT: "
           "max (dT) | vs finest: RMS |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| a/{r['a_over_dx']:.0f} | {r['viscosity']} | {r['particles']:,} | {r['steps']:,} | {r['wall_s']:.1f} "
+        print(f"| a/{r['a_over_dx']:.0f} | {r[a.by]} | {r['particles']:,} | {r['steps']:,} | {r['wall_s']:.1f} "
               f"| {r['particle_steps_per_s']:.3g} | {100 * r['mm_rms']:.1f} % / {100 * r['mm_max']:.1f} % "
               f"| {100 * r['mm_fit_max']:.1f} % ({r['mm_fit_dT']:+.3f}) | {100 * r['self_rms']:.2f} % |")
     a.out.mkdir(parents=True, exist_ok=True)

@@ -131,12 +131,27 @@ def test_kernels_compile_without_adjoint_code():
         assert "_backward" not in ModuleBuilder(k.module, k.module.options).codegen("cpu"), k.key
 
 
+def test_mirror_pressure_walls_are_compiled_only_when_asked():
+    """physics.boundary = "mdbc" adds the wall-pressure pass; a DBC scene carries none of its code."""
+    from scourhpc.kernels.interactions import make_passes
+    from scourhpc.plan import resolve
+
+    dbc = make_passes(resolve(load_scene("dambreak2d"))[0])
+    assert dbc.wall_pressure is None
+    src = _generated_source(dbc)
+    assert "tait_density" not in src and "wall_pressure_value" not in src
+    mdbc = make_passes(resolve(load_scene("sediment_collapse2d"))[0])
+    assert mdbc.wall_pressure is not None and mdbc.mirror_passes
+    src = _generated_source(mdbc)
+    assert "tait_density" in src and "wall_pressure_value" in src
+
+
 def _generated_source(passes) -> str:
     """C++ that Warp generates for the passes' modules (what gets compiled)."""
     from warp._src.context import ModuleBuilder
 
     out = []
-    for k in (passes.stress, passes.rates, passes.wall_velocity):
+    for k in (passes.stress, passes.rates, passes.wall_velocity, passes.plug_velocity, passes.wall_pressure):
         if k is None:
             continue
         b = ModuleBuilder(k.module, k.module.options)

@@ -124,14 +124,13 @@ class Solver:
 
     def rates(self) -> None:
         m, st, c = self.model, self.state, self.cells
-        if m.passes.wall_pressure is not None:
-            with self.timer("wall_pressure"):
-                wp.launch(m.passes.wall_pressure, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
-                                                               m.sim, m.rows], outputs=[st.rhod], device=self.device)
+        if m.passes.wall_ghosts is not None:
+            with self.timer("wall_ghosts"):
+                wp.launch(m.passes.wall_ghosts, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
+                                                             m.sim, m.rows], outputs=[st.uvisc, st.rhod],
+                          device=self.device)
         if m.passes.stress is not None:
             with self.timer("stress"):
-                wp.launch(m.passes.wall_velocity, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
-                                                               m.sim, m.rows], outputs=[st.uvisc], device=self.device)
                 wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.uvisc, st.phase, c.starts, m.grid, m.sim,
                                                         m.rows,
                                                         m.jtab, st.yielded],

@@ -21,7 +21,7 @@ def _bingham(y, G=200.0, mu=1.0, tau0=0.6, H=0.01):
 @pytest.mark.slow
 def test_poiseuille_bingham_profile(tmp_path):
     """Coarse CI resolution H/6, t = 0.3 s (issue 3: within 3 % L2 of Bingham). Measured on the dev VM with the
-    linear-fit mirror ghosts of the walls (kernels/interactions.py wall_velocity): L2 = 2.3 %, plug 1.026 u_p at
+    linear-fit mirror ghosts of the walls (kernels/interactions.py wall_ghosts): L2 = 2.3 %, plug 1.026 u_p at
     0.3 s; steady (0.5-1.2 s) 2.5-2.6 %, plug 1.028 u_p (the Shepard ghosts gave 5.2 %, plug 0.97). Most of what is
     left is the model, not the discretisation: eq. 3.35 with m = 30 s (exp(-m sqrt(II_D)), i.e. Papanastasiou
     m = 15 s per shear rate) has an exact steady profile 2.3 % (L2) from Bingham, plug 4 % faster."""
@@ -132,16 +132,16 @@ def test_kernels_compile_without_adjoint_code():
 
 
 def test_mirror_pressure_walls_are_compiled_only_when_asked():
-    """physics.boundary = "mdbc" adds the wall-pressure pass; a DBC scene carries none of its code."""
+    """physics.boundary = "mdbc" adds the mirror pressure to the wall-ghost pass; a DBC scene carries none of it."""
     from scourhpc.kernels.interactions import make_passes
     from scourhpc.plan import resolve
 
     dbc = make_passes(resolve(load_scene("dambreak2d"))[0])
-    assert dbc.wall_pressure is None
+    assert dbc.wall_ghosts is not None  # the stress form's ghost velocity
     src = _generated_source(dbc)
     assert "tait_density" not in src and "wall_pressure_value" not in src
     mdbc = make_passes(resolve(load_scene("sediment_collapse2d"))[0])
-    assert mdbc.wall_pressure is not None and mdbc.mirror_passes
+    assert mdbc.wall_ghosts is not None and mdbc.mirror_passes
     src = _generated_source(mdbc)
     assert "tait_density" in src and "wall_pressure_value" in src
 
@@ -151,7 +151,7 @@ def _generated_source(passes) -> str:
     from warp._src.context import ModuleBuilder
 
     out = []
-    for k in (passes.stress, passes.rates, passes.wall_velocity, passes.plug_velocity, passes.wall_pressure):
+    for k in (passes.stress, passes.rates, passes.wall_ghosts, passes.plug_velocity):
         if k is None:
             continue
         b = ModuleBuilder(k.module, k.module.options)

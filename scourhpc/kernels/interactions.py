@@ -83,17 +83,16 @@ class PhaseRow:
 
 
 class Passes:
-    def __init__(self, stress, rates, wall_velocity=None, plug_velocity=None, wall_pressure=None):
+    def __init__(self, stress, rates, wall_ghosts=None, plug_velocity=None):
         self.stress = stress
         self.rates = rates
-        self.wall_velocity = wall_velocity
+        self.wall_ghosts = wall_ghosts  # the walls' ghost velocity (stress form) and/or mirror pressure
         self.plug_velocity = plug_velocity
-        self.wall_pressure = wall_pressure
 
     @property
     def mirror_passes(self) -> bool:
         """Whether a pass reads around the walls' mirror points (the MPI halo must reach past them)."""
-        return self.wall_velocity is not None or self.wall_pressure is not None
+        return self.wall_ghosts is not None
 
 
 def fast_math_for(device: str, plan: Plan | None = None) -> bool:
@@ -165,9 +164,12 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     @wp.func
     def mirror_pair(j: int, xm: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
                     phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
-                    s0: wp.vec4, sd: wp.vec3, sdd: wp.mat33, sud: wp.mat33, ulo: wp.vec3, uhi: wp.vec3):
-        """Moments of the fluid around the mirror point xm for the linear (MLS) fit of wall_velocity:
-        sum w (u, 1), sum w d, sum w d d^T, sum w u d^T with d = (x_j - xm) / h, and the range of u."""
+                    s0: wp.vec4, sd: wp.vec3, sdd: wp.mat33, sud: wp.mat33, ulo: wp.vec3, uhi: wp.vec3,
+                    sp: wp.vec4, spd: wp.vec3):
+        """Moments of the mobile particles around the mirror point xm for the weighted linear (MLS) fits of
+        wall_ghosts, d = (x_j - xm) / h: sum w (u, 1), sum w d, sum w d d^T; for the velocity (stress form)
+        sum w u d^T and the range of u; for the pressure (mirror-pressure walls) sum w (p, rho), the range of p
+        (sp = (sum w p, sum w rho, p_lo, p_hi)) and sum w p d."""
         pj = pos[j]
         dj = image(wp.vec3(pj[0], pj[1], pj[2]) - xm, grid)
         r2 = wp.dot(dj, dj)
@@ -181,20 +183,27 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                 s0 += wp.vec4(w * u[0], w * u[1], w * u[2], w)
                 sd += w * d
                 sdd += w * wp.outer(d, d)
-                sud += w * wp.outer(u, d)
-                ulo = wp.min(ulo, u)
-                uhi = wp.max(uhi, u)
-        return s0, sd, sdd, sud, ulo, uhi
+                if wp.static(LAM):
+                    sud += w * wp.outer(u, d)
+                    ulo = wp.min(ulo, u)
+                    uhi = wp.max(uhi, u)
+                if wp.static(MDBC):
+                    p = vj[3]
+                    sp = wp.vec4(sp[0] + w * p, sp[1] + w * pj[3], wp.min(sp[2], p), wp.max(sp[3], p))
+                    spd += (w * p) * d
+        return s0, sd, sdd, sud, ulo, uhi, sp, spd
 
     @wp.kernel(module="unique", module_options=_OPTS)
-    def wall_velocity(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
-                      mirror: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
-                      rows: wp.array(dtype=PhaseRow), uvisc: wp.array(dtype=wp.vec3)):
-        """Velocity the stress pass sees: u itself for fluid; for a wall particle the mirror ghost 2 u_w - u~, with
-        u~ the fluid velocity at the particle's mirror point across the wall (no-slip by extrapolation, Morris et
+    def wall_ghosts(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                    mirror: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+                    rows: wp.array(dtype=PhaseRow), uvisc: wp.array(dtype=wp.vec3), rhod: wp.array(dtype=wp.float64)):
+        """What the walls show the fluid, from the fluid around each wall particle's mirror point across the wall
+        (one neighbour loop for both parts).
+
+        Velocity (stress form): the velocity the stress pass sees, u itself for fluid; for a wall particle the
+        mirror ghost 2 u_w - u~, with u~ the fluid velocity at the mirror point (no-slip by extrapolation, Morris et
         al. 1997 / Marrone et al. 2011), so the stress-form viscosity (3.11-3.13) feels the wall where DBC alone
         leaves the near-wall shear far too weak (measured: 80 % slip in a Poiseuille channel).
-
         u~ is the weighted least-squares linear fit (MLS, Wendland weights) u~ = u_bar - g . d_bar through the fluid
         around the mirror point, exact for linear fields. The plain Shepard average it replaces is biased towards
         the interior wherever the mirror point is near the wall (the support is one-sided): in a shear layer it
@@ -203,13 +212,18 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         Bingham, plug 0.97 u_p where the HBP model's own exact plug is 1.04 u_p; the fit 2.6 %, plug 1.03 u_p).
         A ridge of 1e-4 h^2 on the covariance keeps the fit regular in 2-D (no z spread) and for degenerate
         neighbourhoods, and u~ is clamped into the range of the fluid velocities it is fitted to, so a poorly
-        supported mirror point (thin film, corner) cannot extrapolate a new extremum."""
+        supported mirror point (thin film, corner) cannot extrapolate a new extremum.
+
+        Pressure (mirror-pressure walls, effects/mirror_boundary.py): the wall particle's pressure and density from
+        the linear fit of the fluid pressure, extrapolated to the particle. The fits read only mobile particles,
+        so writing the walls' own density and pressure here races with nothing."""
         i = wp.tid()
         v4 = vel[i]
         u = wp.vec3(v4[0], v4[1], v4[2])
         row = rows[phase[i]]
         if row.mobile > 0.5:
-            uvisc[i] = u
+            if wp.static(LAM):
+                uvisc[i] = u
             return
         p4 = pos[i]
         xi = wp.vec3(p4[0], p4[1], p4[2]) + mirror[i]
@@ -221,6 +235,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         sud = wp.mat33()
         ulo = wp.vec3(1.0e30, 1.0e30, 1.0e30)
         uhi = wp.vec3(-1.0e30, -1.0e30, -1.0e30)
+        sp = wp.vec4(0.0, 0.0, 1.0e30, -1.0e30)
+        spd = wp.vec3()
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
                 if row_gap2(xi, cy, cz, grid) < sim.support2:
@@ -228,90 +244,33 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                s0, sd, sdd, sud, ulo, uhi = mirror_pair(j, xi, pos, vel, phase, rows, sim, grid,
-                                                                         s0, sd, sdd, sud, ulo, uhi)
+                                s0, sd, sdd, sud, ulo, uhi, sp, spd = mirror_pair(
+                                    j, xi, pos, vel, phase, rows, sim, grid, s0, sd, sdd, sud, ulo, uhi, sp, spd)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            s0, sd, sdd, sud, ulo, uhi = mirror_pair(j, xi, pos, vel, phase, rows, sim, grid,
-                                                                     s0, sd, sdd, sud, ulo, uhi)
-        ut = wp.vec3()
-        if s0[3] > 0.0:
-            inv_w = 1.0 / s0[3]
-            ub = wp.vec3(s0[0], s0[1], s0[2]) * inv_w  # Shepard average
-            db = sd * inv_w  # weighted centroid offset from the mirror point, in h
-            cov = sdd * inv_w - wp.outer(db, db) + wp.diag(wp.vec3(1.0e-4, 1.0e-4, 1.0e-4))
-            grad = (sud * inv_w - wp.outer(ub, db)) * wp.inverse(cov)  # du/d(x/h) of the weighted fit
-            ut = wp.min(wp.max(ub - grad * db, ulo), uhi)
-        uvisc[i] = 2.0 * u - ut
-
-    @wp.func
-    def pressure_moments(j: int, xm: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
-                         phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
-                         s0: wp.vec3, sd: wp.vec3, sdd: wp.mat33, spd: wp.vec3, plo: float, phi: float):
-        """Moments of the mobile particles' pressure around the mirror point xm (effects/mirror_boundary.py):
-        sum w (p, 1, rho), sum w d, sum w d d^T, sum w p d with d = (x_j - xm) / h, and the range of p."""
-        pj = pos[j]
-        dj = image(wp.vec3(pj[0], pj[1], pj[2]) - xm, grid)
-        r2 = wp.dot(dj, dj)
-        if r2 < sim.support2:
-            row = rows[phase[j]]
-            if row.mobile > 0.5:
-                w = row.mass / pj[3] * wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
-                p = vel[j][3]
-                d = dj * sim.inv_h
-                s0 += wp.vec3(w * p, w, w * pj[3])
-                sd += w * d
-                sdd += w * wp.outer(d, d)
-                spd += (w * p) * d
-                plo = wp.min(plo, p)
-                phi = wp.max(phi, p)
-        return s0, sd, sdd, spd, plo, phi
-
-    @wp.kernel(module="unique", module_options=_OPTS)
-    def wall_pressure(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
-                      mirror: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
-                      rows: wp.array(dtype=PhaseRow), rhod: wp.array(dtype=wp.float64)):
-        """Pressure and density of the wall particles from the fluid at their mirror points (mDBC,
-        effects/mirror_boundary.py); fluid particles are left alone (the fit reads only them, so no race)."""
-        i = wp.tid()
-        row = rows[phase[i]]
-        if row.mobile > 0.5:
-            return
-        p4 = pos[i]
-        xw = wp.vec3(p4[0], p4[1], p4[2])
-        xm = xw + mirror[i]
-        lo = scan_lo(xm, grid)
-        hi = scan_hi(xm, grid)
-        s0 = wp.vec3()
-        sd = wp.vec3()
-        sdd = wp.mat33()
-        spd = wp.vec3()
-        plo = float(1.0e30)
-        phi = float(-1.0e30)
-        for cz in range(lo[2], hi[2] + 1):
-            for cy in range(lo[1], hi[1] + 1):
-                if row_gap2(xm, cy, cz, grid) < sim.support2:
-                    if wp.static(PER):
-                        for cx in range(lo[0], hi[0] + 1):
-                            rr = cell_range(starts, cx, cy, cz, grid)
-                            for j in range(rr[0], rr[1]):
-                                s0, sd, sdd, spd, plo, phi = pressure_moments(j, xm, pos, vel, phase, rows, sim,
-                                                                              grid, s0, sd, sdd, spd, plo, phi)
-                    else:
-                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
-                        for j in range(rr[0], rr[1]):
-                            s0, sd, sdd, spd, plo, phi = pressure_moments(j, xm, pos, vel, phase, rows, sim, grid,
-                                                                          s0, sd, sdd, spd, plo, phi)
-        head = float(0.0)  # rho g . (x_w - x_m): the hydrostatic rise from the mirror point to the wall particle
-        if s0[1] > 0.0:
-            head = s0[2] / s0[1] * wp.dot(sim.gravity, -mirror[i])
-        p = wall_pressure_value(wp.vec2(s0[0], s0[1]), sd, sdd, spd, -mirror[i] * sim.inv_h, plo, phi, head)
-        rho = tait_density(p, row.rho0, row.b, row.gamma)
-        rhod[i] = wp.float64(rho)
-        pos[i] = wp.vec4(p4[0], p4[1], p4[2], rho)
-        v4 = vel[i]
-        vel[i] = wp.vec4(v4[0], v4[1], v4[2], tait_pressure(rho, row.rho0, row.b, row.gamma))
+                            s0, sd, sdd, sud, ulo, uhi, sp, spd = mirror_pair(
+                                j, xi, pos, vel, phase, rows, sim, grid, s0, sd, sdd, sud, ulo, uhi, sp, spd)
+        if wp.static(LAM):
+            ut = wp.vec3()
+            if s0[3] > 0.0:
+                inv_w = 1.0 / s0[3]
+                ub = wp.vec3(s0[0], s0[1], s0[2]) * inv_w  # Shepard average
+                db = sd * inv_w  # weighted centroid offset from the mirror point, in h
+                cov = sdd * inv_w - wp.outer(db, db) + wp.diag(wp.vec3(1.0e-4, 1.0e-4, 1.0e-4))
+                grad = (sud * inv_w - wp.outer(ub, db)) * wp.inverse(cov)  # du/d(x/h) of the weighted fit
+                ut = wp.min(wp.max(ub - grad * db, ulo), uhi)
+            uvisc[i] = 2.0 * u - ut
+        if wp.static(MDBC):
+            head = float(0.0)  # rho g . (x_w - x_m): the hydrostatic rise from the mirror point to the wall particle
+            if s0[3] > 0.0:
+                head = sp[1] / s0[3] * wp.dot(sim.gravity, -mirror[i])
+            p = wall_pressure_value(wp.vec2(sp[0], s0[3]), sd, sdd, spd, -mirror[i] * sim.inv_h, sp[2], sp[3],
+                                    head)
+            rho = tait_density(p, row.rho0, row.b, row.gamma)
+            rhod[i] = wp.float64(rho)
+            pos[i] = wp.vec4(p4[0], p4[1], p4[2], rho)
+            vel[i] = wp.vec4(v4[0], v4[1], v4[2], tait_pressure(rho, row.rho0, row.b, row.gamma))
 
     @wp.func
     def grad_pair(j: int, xi: wp.vec3, ui: wp.vec3, ph_i: int, pos: wp.array(dtype=wp.vec4),
@@ -597,6 +556,5 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                             acc = plug_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
         uvisc[i] = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]  # acc[3] > 0: i is in its own sum
 
-    return Passes(stress=stress if LAM else None, rates=rates, wall_velocity=wall_velocity if LAM else None,
-                  plug_velocity=plug_velocity if (LAM and YIELD) else None,
-                  wall_pressure=wall_pressure if MDBC else None)
+    return Passes(stress=stress if LAM else None, rates=rates, wall_ghosts=wall_ghosts if (LAM or MDBC) else None,
+                  plug_velocity=plug_velocity if (LAM and YIELD) else None)

@@ -600,6 +600,15 @@ def test_example_sweeps_parse():
     assert {p.key for p in hbp.parameters} == {"phases.sediment.hbp_m", "phases.sediment.hbp_n"}
     res = load_sweep(REPO / "workflows" / "resolution.toml")
     assert res.dims == ["dx"] and res.base == "dambreak2d" and len(expand(res)) == 3
+    bnd = load_sweep(REPO / "workflows" / "cost_accuracy_boundary.toml")
+    assert bnd.dims == ["dx", "boundary"] and len(expand(bnd)) == 6
+
+
+@pytest.mark.parametrize("name", ["cost_accuracy", "cost_accuracy_boundary"])
+def test_cost_accuracy_sweeps_dry_run_valid_scenes(name, tmp_path):
+    out = tmp_path / name
+    assert sweep_main([str(REPO / "workflows" / f"{name}.toml"), "--out", str(out), "--dry-run"]) == 0
+    assert len(list(out.glob("*/scene.toml"))) == len(expand(load_sweep(REPO / "workflows" / f"{name}.toml")))
 
 
 @pytest.mark.parametrize("name", ["resolution", "hbp_mn"])

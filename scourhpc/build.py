@@ -24,6 +24,7 @@ class Particles:
     phase: np.ndarray  # (N,) int32 index into the phase table (walls last)
     id: np.ndarray  # (N,) int32
     mirror: np.ndarray | None = None  # (N, dim) wall particle -> its mirror point in the fluid (0 for fluid)
+    yielded: np.ndarray | None = None  # (N,) yielded flags of a resumed run (None: all start yielded)
 
     @property
     def n(self) -> int:

@@ -179,6 +179,10 @@ class State:
         if p.mirror is not None:
             mir[:n, :dim] = p.mirror
         self.mirror.assign(mir)
+        if p.yielded is not None:  # a resumed run continues with its flags (otherwise all start yielded)
+            flags = np.pad(np.asarray(p.yielded, np.float32), (0, self.capacity - n), constant_values=1.0)
+            self.yielded.assign(flags)
+            self.yield_next.assign(flags)
         self.n = n
 
     def permute(self, order: wp.array) -> None:

@@ -32,5 +32,6 @@ def particles_from_snapshot(path: str | Path, scene: Scene) -> tuple[Particles, 
         raise SceneError(f"--resume {path}: snapshot phases {names} differ from the scene's {expected}")
     parts = Particles(position=fields["position"].astype(np.float64), velocity=fields["velocity"].astype(np.float64),
                       density=fields["density"].astype(np.float64), phase=phase,
-                      id=fields["id"].astype(np.int32), mirror=fields.get("wall_mirror"))
+                      id=fields["id"].astype(np.int32), mirror=fields.get("wall_mirror"),
+                      yielded=fields["yielded"].astype(np.float64) if "yielded" in fields else None)
     return parts, float(attrs["time"]), int(attrs["step"])

@@ -131,6 +131,24 @@ def test_kernels_compile_without_adjoint_code():
         assert "_backward" not in ModuleBuilder(k.module, k.module.options).codegen("cpu"), k.key
 
 
+def test_resume_keeps_the_yielded_flags(tmp_path):
+    """A resumed sediment run starts from the snapshot's yielded flags (until session 9 every particle restarted
+    yielded, so the first step after --resume integrated the plugs as yielded sediment)."""
+    from scourhpc.io.snapshots import read_snapshot
+    from scourhpc.restart import particles_from_snapshot
+
+    scene = load_scene("sediment_collapse2d", ["scene.dx=0.01", "scene.end_time=0.1", "output.snapshot_interval=0.1",
+                                               "output.profile_times=[0.0]"])
+    Solver(scene, "cpu").run(tmp_path / "run", progress=False)
+    snap, _ = read_snapshot(sorted((tmp_path / "run" / "particles").glob("snap_*.h5"))[-1])
+    assert 0.05 < 1.0 - snap["yielded"].mean() < 0.95  # a mix of plugs and yielded sediment
+    parts, t, _ = particles_from_snapshot(tmp_path / "run", scene)
+    assert t == pytest.approx(0.1)
+    h = Solver(scene, "cpu", particles=parts).state.host()
+    order = np.argsort(h["id"])
+    assert np.array_equal(h["yielded"][order], snap["yielded"][np.argsort(snap["id"])])
+
+
 def test_mirror_pressure_walls_are_compiled_only_when_asked():
     """physics.boundary = "mdbc" adds the mirror pressure to the wall-ghost pass; a DBC scene carries none of it."""
     from scourhpc.kernels.interactions import make_passes

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from scourhpc.effects.eos import tait_b, tait_pressure_np
-from scourhpc.effects.mirror_boundary import tait_density, tait_density_of, wall_pressure_np, wall_pressure_value
+from scourhpc.effects.eos import tait_b, tait_density, tait_density_np, tait_pressure_np
+from scourhpc.effects.mirror_boundary import wall_pressure_np, wall_pressure_value
 from scourhpc.plan import resolve
 from scourhpc.scene import SceneError, validate
 from scourhpc.solver import Solver
@@ -90,7 +90,7 @@ def test_tait_density_inverts_the_eos():
     b = float(tait_b(1000.0, 15.0, 7.0))
     out = wp.zeros(len(p), dtype=float)
     wp.launch(_inv, len(p), inputs=[wp.array(p, dtype=float), 1000.0, b, 7.0], outputs=[out])
-    ref = tait_density_of(p, 1000.0, b, 7.0)
+    ref = tait_density_np(np.maximum(p, 0.0), 1000.0, b, 7.0)
     assert np.allclose(out.numpy(), ref, rtol=1e-6)
     assert np.allclose(tait_pressure_np(ref, 1000.0, b, 7.0), np.maximum(p, 0.0), atol=1e-6 * b)
 

@@ -241,6 +241,26 @@ def test_overlap_exchange_mode(tmp_path):
     assert mid["mean_band"] < 0.75 * (mid["n_own"] + mid["mean_halo"])
 
 
+def _sill_scene(tmp_path: Path, end: float, snapshots: float, physics: dict | None = None) -> Path:
+    """dambreak2d (dx = 0.005) flowing at 0.6 m/s over a sill at x = 0.22-0.28 m, written to sill.toml."""
+    import tomli_w
+
+    from scourhpc.scene import load_scene_dict
+
+    d = load_scene_dict("dambreak2d")
+    d["scene"].update(dx=0.005, end_time=end)
+    u = [0.6, 0.0]
+    d["fluid"] = [{"phase": "water", "min": [0.0, 0.0], "max": [0.22, 0.07], "velocity": u},
+                  {"phase": "water", "min": [0.28, 0.0], "max": [0.5, 0.07], "velocity": u},
+                  {"phase": "water", "min": [0.22, 0.035], "max": [0.28, 0.07], "velocity": u}]
+    d["walls"].append({"type": "box", "name": "sill", "min": [0.22, 0.0], "max": [0.28, 0.035]})
+    d["output"].update(gauge_interval=0.005, snapshot_interval=snapshots)
+    d.setdefault("physics", {}).update(physics or {})
+    scene = tmp_path / "sill.toml"
+    scene.write_text(tomli_w.dumps(d))
+    return scene
+
+
 @mpi
 @pytest.mark.mpi
 def test_overlap_face_through_an_obstacle(tmp_path):
@@ -248,20 +268,7 @@ def test_overlap_face_through_an_obstacle(tmp_path):
     wall-velocity pass reads around mirror points up to 4h along x, which widens the band's sub-problem (measured:
     15.8 h deep instead of 12.5 h); overlap on 2 ranks against 1 rank, bit for bit. (With the band narrowed to
     2h + skin the pressures depart by 2e-5: the comparison does see a band too thin.)"""
-    import tomli_w
-
-    from scourhpc.scene import load_scene_dict
-
-    d = load_scene_dict("dambreak2d")
-    d["scene"].update(dx=0.005, end_time=0.02)
-    u = [0.6, 0.0]
-    d["fluid"] = [{"phase": "water", "min": [0.0, 0.0], "max": [0.22, 0.07], "velocity": u},
-                  {"phase": "water", "min": [0.28, 0.0], "max": [0.5, 0.07], "velocity": u},
-                  {"phase": "water", "min": [0.22, 0.035], "max": [0.28, 0.07], "velocity": u}]
-    d["walls"].append({"type": "box", "name": "sill", "min": [0.22, 0.0], "max": [0.28, 0.035]})
-    d["output"].update(gauge_interval=0.005, snapshot_interval=0.01)
-    scene = tmp_path / "sill.toml"
-    scene.write_text(tomli_w.dumps(d))
+    scene = _sill_scene(tmp_path, end=0.02, snapshots=0.01)
     env = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
     r1 = mpirun(1, tmp_path / "n1", [str(scene)], env)
     r2 = mpirun(2, tmp_path / "n2", [str(scene)], {**env, "SCOURHPC_HALO_OVERLAP": "on"})
@@ -281,21 +288,7 @@ def test_mirror_pressure_walls_match_one_rank(tmp_path):
     """Mirror-pressure walls (physics.boundary = "mdbc") read the fluid around their mirror points, like the
     wall-velocity pass: over the sill whose wall particles the slab face cuts, 2 ranks with the overlapped
     refresh and 3 ranks without it against 1 rank, bit for bit."""
-    import tomli_w
-
-    from scourhpc.scene import load_scene_dict
-
-    d = load_scene_dict("dambreak2d")
-    d["scene"].update(dx=0.005, end_time=0.01)
-    u = [0.6, 0.0]
-    d["fluid"] = [{"phase": "water", "min": [0.0, 0.0], "max": [0.22, 0.07], "velocity": u},
-                  {"phase": "water", "min": [0.28, 0.0], "max": [0.5, 0.07], "velocity": u},
-                  {"phase": "water", "min": [0.22, 0.035], "max": [0.28, 0.07], "velocity": u}]
-    d["walls"].append({"type": "box", "name": "sill", "min": [0.22, 0.0], "max": [0.28, 0.035]})
-    d["output"].update(gauge_interval=0.005, snapshot_interval=0.005)
-    d.setdefault("physics", {})["boundary"] = "mdbc"
-    scene = tmp_path / "sill.toml"
-    scene.write_text(tomli_w.dumps(d))
+    scene = _sill_scene(tmp_path, end=0.01, snapshots=0.005, physics={"boundary": "mdbc"})
     env = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
     r1 = mpirun(1, tmp_path / "n1", [str(scene)], env)
     r2 = mpirun(2, tmp_path / "n2", [str(scene)], {**env, "SCOURHPC_HALO_OVERLAP": "on"})

@@ -15,6 +15,12 @@ def tait_pressure(rho: float, rho0: float, b: float, gamma: float) -> float:
     return b * (wp.pow(rho / rho0, gamma) - 1.0)
 
 
+@wp.func
+def tait_density(p: float, rho0: float, b: float, gamma: float) -> float:
+    """Inverse of eq. 3.6 for p >= 0 (negative p gives rho0): rho = rho0 (1 + p / B)^(1 / gamma)."""
+    return rho0 * wp.pow(1.0 + wp.max(p, 0.0) / b, 1.0 / gamma)
+
+
 def tait_pressure_np(rho, rho0, b, gamma):
     return b * ((np.asarray(rho, np.float64) / rho0) ** gamma - 1.0)
 

@@ -14,8 +14,8 @@ mobile particles' pressure around x_m. The fit is clamped, as the ghost velocity
 pressures it is fitted to widened by the hydrostatic head rho g . (x_w - x_m), so a thin film cannot extrapolate
 a new extremum, and p_w >= 0 (a wall never pulls fluid onto itself). A wall with no fluid around its mirror point
 (weight sum below DRY_WEIGHT) is at rest density. The wall density is the inverse of its row's Tait EOS
-(eq. 3.6), and walls do not integrate continuity with this boundary. Not in the paper (it uses DBC, section
-3.2.2): the scenes that ask for it say why.
+(eq. 3.6, effects/eos.py tait_density), and walls do not integrate continuity with this boundary. Not in the
+paper (it uses DBC, section 3.2.2): the scenes that ask for it say why.
 """
 
 from __future__ import annotations
@@ -25,12 +25,6 @@ import warp as wp
 from numpy.typing import ArrayLike
 
 DRY_WEIGHT = wp.constant(0.05)  # sum_j V_j W(x_m - x_j) below this: no fluid at the mirror point (full support ~1)
-
-
-@wp.func
-def tait_density(p: float, rho0: float, b: float, gamma: float) -> float:
-    """Inverse of the Tait EOS (eq. 3.6) for p >= 0: rho = rho0 (1 + p / B)^(1 / gamma)."""
-    return rho0 * wp.pow(1.0 + wp.max(p, 0.0) / b, 1.0 / gamma)
 
 
 @wp.func
@@ -74,8 +68,3 @@ def wall_pressure_np(x_m: ArrayLike, x_w: ArrayLike, xj: ArrayLike, pj: ArrayLik
     p = pb + g @ (d_w - db)
     p = min(max(p, pj.min() + min(head, 0.0)), pj.max() + max(head, 0.0))
     return max(p, 0.0)
-
-
-def tait_density_of(p: ArrayLike, rho0: float, b: float, gamma: float) -> np.ndarray:
-    """Float64 reference of tait_density."""
-    return rho0 * (1.0 + np.maximum(np.asarray(p, np.float64), 0.0) / b) ** (1.0 / gamma)

@@ -20,12 +20,12 @@ import warp as wp
 from scourhpc.effects.artificial_viscosity import artificial_pair
 from scourhpc.effects.continuity import continuity_pair
 from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho, hydrostatic_scale
-from scourhpc.effects.eos import tait_pressure
+from scourhpc.effects.eos import tait_density, tait_pressure
 from scourhpc.effects.gradient_correction import corrected_gradient, moment_pair
 from scourhpc.effects.interface_viscosity import interface_viscosity
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
-from scourhpc.effects.mirror_boundary import tait_density, wall_pressure_value
+from scourhpc.effects.mirror_boundary import wall_pressure_value
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
 from scourhpc.effects.pressure import pressure_pair
 from scourhpc.effects.rheology import hbp_viscosity

@@ -169,13 +169,14 @@ class OutputSchedule:
     """When gauges, profiles and snapshots are due: one timetable for the serial and the MPI loops (every rank
     takes the same decisions from the same simulated time)."""
 
-    def __init__(self, out, end: float):
+    def __init__(self, out, end: float, start: float = 0.0):
         self.end = end
         self.eps = 1e-9 * max(1.0, end)
         self.interval = {"gauge": out.gauge_interval, "snapshot": out.snapshot_interval}
-        self.next = {"gauge": 0.0, "snapshot": 0.0}
+        self.next = {"gauge": start, "snapshot": start}
         self.last = {"gauge": -math.inf, "snapshot": -math.inf}
-        self.profile_times = sorted(out.profile_times)
+        # a resumed run (start > 0) records from its start on: earlier profile times belong to the run it resumes
+        self.profile_times = sorted(t for t in out.profile_times if t + self.eps >= start)
 
     def next_time(self) -> float:
         """The next time the loop must land on (the step's dt is capped to reach it)."""
@@ -192,10 +193,10 @@ class OutputSchedule:
         self.next[kind] = (math.floor(t / self.interval[kind] + 1e-6) + 1) * self.interval[kind]
         return True
 
-    def profiles_due(self, t: float) -> int:
-        """How many profile times t has reached (each is recorded once, now)."""
+    def profile_due(self, t: float) -> bool:
+        """Whether a profile is to be recorded at t: t has reached one or more profile times (one record, now)."""
         k = 0
         while self.profile_times and t + self.eps >= self.profile_times[0]:
             self.profile_times.pop(0)
             k += 1
-        return k
+        return k > 0

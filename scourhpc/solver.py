@@ -315,7 +315,7 @@ class Solver:
             "status": "running", "end_time": end})
         info.write()
         rec = Recorders(self.model, run_dir)
-        sched = OutputSchedule(s.output, end)
+        sched = OutputSchedule(s.output, end, start=self.time)
         shift_log: list[dict] = []
         bar = Progress(end, enabled=progress, log_interval_s=s.output.log_interval)
         wall0 = time.perf_counter()
@@ -326,7 +326,7 @@ class Solver:
             t = self.time
             if sched.due("gauge", t, final):
                 rec.sample_gauges(t, self.state, self.cells.starts)
-            for _ in range(sched.profiles_due(t)):
+            if sched.profile_due(t):
                 rec.sample_profiles(t, self.state, self.cells.starts)
             if sched.due("snapshot", t, final):
                 self.write_snapshot(run_dir)

@@ -547,7 +547,8 @@ def test_output_schedule_lands_on_every_output_time():
         for kind in ("gauge", "snapshot"):
             if sched.due(kind, t, final):
                 seen[kind].append(round(t, 12))
-        seen["profile"] += [round(t, 12)] * sched.profiles_due(t)
+        if sched.profile_due(t):
+            seen["profile"].append(round(t, 12))
 
     record()
     while t < 0.5 * (1 - 1e-12):
@@ -559,3 +560,18 @@ def test_output_schedule_lands_on_every_output_time():
     assert seen["gauge"] == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
     assert seen["snapshot"] == [0.0, 0.25, 0.5]
     assert seen["profile"] == [0.05, 0.3]
+
+
+def test_output_schedule_of_a_resumed_run_starts_at_its_start_time():
+    """A run resumed at t = 0.3 records the profile times from 0.3 on, each once (before, every earlier profile time
+    fell due at the first record and was appended again at the same time: the writer refused the second)."""
+    from types import SimpleNamespace
+
+    from scourhpc.recorders import OutputSchedule
+
+    out = SimpleNamespace(gauge_interval=0.1, snapshot_interval=0.25, profile_times=[0.0, 0.1, 0.3, 0.4])
+    sched = OutputSchedule(out, end=0.5, start=0.3)
+    assert sched.next_time() == pytest.approx(0.3)
+    assert sched.profile_due(0.3) and not sched.profile_due(0.3)
+    assert sched.due("snapshot", 0.3) and sched.next["snapshot"] == pytest.approx(0.5)
+    assert not sched.profile_due(0.39) and sched.profile_due(0.4)

@@ -279,3 +279,24 @@ def test_sediment_collapse_fails_from_rest(tmp_path):
     assert 0.02 < m["yielded_fraction"] < 0.8  # a failing wedge, not the whole column
     # the back stays put (measured: 9 % of it yielded, the column against the wall; 8e-3 m/s at most)
     assert h["yielded"][sed][back].mean() < 0.2 and speed[back].max() < 0.01
+
+
+def test_a_resumed_run_writes_the_profiles_from_its_start_on(tmp_path):
+    """--resume past some profile times: the new run's profiles.nc holds the remaining times once each (until
+    session 10 the run failed at its first record, appending the passed times twice)."""
+    import xarray as xr
+
+    from scourhpc.restart import particles_from_snapshot
+
+    sets = ["scene.dx=0.01", "output.snapshot_interval=0.01", "output.profile_times=[0.0, 0.01, 0.02, 0.03]",
+            "scene.end_time=0.03"]
+    first = load_scene("sediment_collapse2d", sets)
+    first.end_time = 0.02  # as --end-time does: the first segment stops at 0.02 s
+    Solver(first, "cpu").run(tmp_path / "a", progress=False)
+    scene = load_scene("sediment_collapse2d", sets)
+    parts, t0, _ = particles_from_snapshot(tmp_path / "a", scene)
+    solver = Solver(scene, "cpu", particles=parts)
+    solver.time = t0
+    assert solver.run(tmp_path / "b", progress=False)["status"] == "completed"
+    with xr.open_dataset(tmp_path / "b" / "profiles.nc") as ds:
+        assert np.allclose(ds["time"].values, [0.02, 0.03])

@@ -819,7 +819,7 @@ class ParallelSolver(Solver):
         write = info.write if self.root else (lambda: None)
         write()
         rec = ParallelRecorders(self.model, run_dir, self)
-        sched = OutputSchedule(s.output, end)
+        sched = OutputSchedule(s.output, end, start=self.time)
         shift_log: list[dict] = []
         bar = Progress(end, enabled=progress and self.root, log_interval_s=s.output.log_interval)
         wall0 = time.perf_counter()
@@ -831,7 +831,7 @@ class ParallelSolver(Solver):
             if sched.due("gauge", t, final):
                 with self._wall("record"):
                     rec.sample_gauges(t, self.state, self.cells.starts)
-            for _ in range(sched.profiles_due(t)):
+            if sched.profile_due(t):
                 with self._wall("record"):
                     rec.sample_profiles(t, self.state, self.cells.starts)
             if sched.due("snapshot", t, final):

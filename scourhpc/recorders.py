@@ -2,9 +2,9 @@
 
 Sampling runs on the device (kernels/sampling.py) over the rank's particles; the host turns kernel sums into
 levels. Water level / free surface: the highest height where the SPH-interpolated fluid fraction
-sum_j V_j W (liquid + sediment) crosses 1/2 on a vertical line, linearly interpolated between samples dx/2 apart
-(a dry line reports the top of the floor: the lowest wall layer it crosses). Bed level: the same with the sediment
-fraction. Pressure:
+sum_j V_j W (liquid + sediment), divided by the share of the support the walls leave (1 - wall fraction), crosses
+1/2 on a vertical line, linearly interpolated between samples dx/2 apart (a dry line reports the top of the floor:
+the lowest wall layer it crosses). Bed level: the same with the sediment fraction. Pressure:
 Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa where no fluid is near).
 """
 
@@ -87,9 +87,14 @@ class Columns:
     def levels(self, state, starts) -> tuple[np.ndarray, np.ndarray]:
         """(free-surface height, bed height) per line; dry lines give the wall top, NaN if nothing at all."""
         s = self.sampler.sums(state, starts).reshape(self.nl, len(self.z), 4)
-        fluid = s[..., 0] + s[..., 1]
+        # fractions of the space the walls leave: next to a wall the kernel support is half wall, and the plain
+        # fluid fraction (~0.5 there) put a line on an end wall's face below its water (inside walls: 0)
+        free = 1.0 - s[..., 2]
+        share = np.where(free > 0.25, 1.0 / np.maximum(free, 0.25), 0.0)
+        fluid = (s[..., 0] + s[..., 1]) * share
+        sed = s[..., 1] * share
         surf = np.array([crossing_height(self.z, fluid[k]) for k in range(self.nl)])
-        bed = np.array([crossing_height(self.z, s[k, :, 1]) for k in range(self.nl)])
+        bed = np.array([crossing_height(self.z, sed[k]) for k in range(self.nl)])
         wall = np.array([floor_top(self.z, s[k, :, 2]) for k in range(self.nl)])
         surf = np.where(np.isnan(surf), wall, surf)
         bed = np.where(np.isnan(bed), wall, bed)

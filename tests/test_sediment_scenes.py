@@ -86,10 +86,10 @@ def test_erodible_dambreak_short_run(tmp_path):
     ds = xr.open_dataset(tmp_path / "run" / "profiles.nc")
     assert ds.bed_level.dims == ("time", "section", "x") and ds.sizes["time"] == 2
     bed0 = ds.bed_level.isel(time=0, section=0).values
-    assert np.nanmax(np.abs(bed0[np.abs(ds.x.values) < 0.9] - 0.6)) < 0.02  # the bed surface starts at 0.6 m
+    assert np.nanmax(np.abs(bed0 - 0.6)) < 0.005  # the bed surface starts at 0.6 m, up to the end walls
     fs0 = ds.free_surface.isel(time=0, section=0).values
-    up = (ds.x.values < -0.1) & (ds.x.values > -0.9)
-    assert np.nanmax(np.abs(fs0[up] - 0.7)) < 0.02
+    up = ds.x.values < -0.1  # up to the back wall
+    assert np.nanmax(np.abs(fs0[up] - 0.7)) < 0.005
 
 
 def test_water_scene_has_no_sediment_code():
@@ -300,3 +300,19 @@ def test_a_resumed_run_writes_the_profiles_from_its_start_on(tmp_path):
     assert solver.run(tmp_path / "b", progress=False)["status"] == "completed"
     with xr.open_dataset(tmp_path / "b" / "profiles.nc") as ds:
         assert np.allclose(ds["time"].values, [0.02, 0.03])
+
+
+def test_profiles_next_to_end_walls_read_the_fluid_there():
+    """The sample line on an end wall's face sees a support half full of wall: the levels are fractions of the space
+    the walls leave, so the column against the back wall reads its 0.1 m there (before: 0.0095 m) and a dry line
+    beyond the column reads the floor."""
+    from scourhpc.recorders import Columns
+
+    scene = load_scene("sediment_collapse2d", ["scene.dx=0.005"])
+    s = Solver(scene, "cpu")
+    s.neighbours()  # the cell-sorted state the samplers read
+    cols = Columns(s.model, np.array([[0.0], [0.0025], [0.1], [0.3]]))
+    surf, bed = cols.levels(s.state, s.cells.starts)
+    assert np.allclose(surf[:3], 0.1, atol=0.25 * scene.dx), surf
+    assert np.allclose(bed[:3], 0.1, atol=0.25 * scene.dx), bed
+    assert abs(surf[3]) < 0.25 * scene.dx and abs(bed[3]) < 0.25 * scene.dx  # dry floor

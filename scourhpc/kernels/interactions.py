@@ -412,7 +412,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                   vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3),
                   tau_b: wp.array(dtype=wp.vec3), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
-                  mu_i: float, sim: Sim, grid: Grid, k_i: float, acc: wp.vec3, drho: float):
+                  mu_i: float, sim: Sim, grid: Grid, k_i: float, plug_i: float, yielded: wp.array(dtype=float),
+                  acc: wp.vec3, drho: float):
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
@@ -426,7 +427,10 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             f = wendland_f(wp.sqrt(r2) * sim.inv_h, sim.ad, sim.inv_h2)
             gw = f * xij
             vol_j = m_j / rho_j
-            drho += continuity_pair(rho_i, vol_j, uij, gw)  # eq. 3.4
+            rigid = float(0.0)
+            if wp.static(YIELD):  # two plugs: their relative motion is no strain (section 3.4.3; see rates)
+                rigid = plug_i * jt[2] * (1.0 - yielded[j])
+            drho += (1.0 - rigid) * continuity_pair(rho_i, vol_j, uij, gw)  # eq. 3.4
             if wp.static(DEL):
                 if ph_j == ph_i:  # per phase, section 3.3.2
                     dh = float(0.0)
@@ -484,6 +488,14 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         k_i = float(0.0)
         if wp.static(SEEP):
             k_i = row.darcy * row.sed * yielded[i]
+        # Un-yielded sediment does not deform (section 3.4.3): in the paper plugs never move, so a pair of plugs adds
+        # nothing to the continuity equation. Here plugs are carried at their neighbours' mean velocity
+        # (plug_velocity), a field that is not rigid; its divergence compressed the resting part of a collapsing
+        # column by 0.1 % (2.3 x lithostatic pressure at dx = 0.0025), which only the delta-SPH diffusion relaxed,
+        # more slowly the finer the resolution (BENCHMARKS.md). So plug-plug pairs are left out of eq. 3.4.
+        plug_i = float(0.0)
+        if wp.static(YIELD):
+            plug_i = row.sed * (1.0 - yielded[i])
         # hydrostatic density slope of the Fourtakas correction at this particle's density (effects/delta_sph.py)
         rho_h = row.rho0
         if wp.static(DHYD):
@@ -504,13 +516,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                             for j in range(rr[0], rr[1]):
                                 acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i,
                                                       pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim,
-                                                      grid, k_i, acc, drho)
+                                                      grid, k_i, plug_i, yielded, acc, drho)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
                             acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i, pos,
                                                   vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim, grid,
-                                                  k_i, acc, drho)
+                                                  k_i, plug_i, yielded, acc, drho)
         if wp.static(GRAV):
             acc += sim.gravity
         acc_out[i] = acc

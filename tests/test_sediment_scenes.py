@@ -234,7 +234,12 @@ def test_sediment_collapse_comes_to_rest(tmp_path):
             assert np.all(np.isfinite(h[k])), k
         hist[round(at["time"], 2)] = deposit_metrics(h, sand, dx)
     print("\ncollapse at rest: " + "; ".join(f"t={t}: runout {m['runout_m']:.4f} m, slope {m['slope_deg']:.1f} deg, "
-                                            f"max speed {m['max_speed']:.4f} m/s" for t, m in hist.items()))
+                                            f"max speed {m['max_speed']:.4f} m/s, p / lithostatic "
+                                            f"{m['pressure_over_lithostatic']:.2f}" for t, m in hist.items()))
+    ratio = [m["pressure_over_lithostatic"] for m in hist.values()]
+    # no pressure locked into the plugs: 0.88-1.04 here; 1.19 at 0.48 s while plug pairs entered eq. 3.4 (that
+    # excess grew with resolution: 1.9 at dx = 0.005, 3.9 at dx = 0.0025, BENCHMARKS.md)
+    assert 0.8 < min(ratio) and max(ratio) < 1.12
     a, b = hist[0.8], hist[0.96]
     assert b["max_speed"] < 5.0e-3 and b["yielded_fraction"] < 0.15  # at rest
     assert abs(b["runout_m"] - a["runout_m"]) < 0.1 * dx  # and it has stopped spreading

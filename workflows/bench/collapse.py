@@ -1,6 +1,7 @@
 """Dry granular column collapse (paper section 5.2, Bui et al. 2008): deposit slope, runout and yielded region.
 
   python workflows/bench/collapse.py [--dx 0.002] [--end 0.64] [--device auto] [--out DIR] [--set K=V] [--tag T]
+  python workflows/bench/collapse.py --dx D --from RUN [RUN ...]   (the history of existing, resumed runs)
 
 Runs `sediment_collapse2d` (default dx = 0.002 m, the paper's 5000 particles) from rest to --end, then prints
 and writes (collapse_<dx>.json under --out) the deposit metrics of `deposit_metrics`: the slope of the free
@@ -37,17 +38,21 @@ def surface_heights(x: np.ndarray, z: np.ndarray, dx: float) -> tuple[np.ndarray
     return centre[ok], top[ok]
 
 
-def deposit_metrics(h: dict, sed_phase: int, dx: float) -> dict:
+def deposit_metrics(h: dict, sed_phase: int, dx: float, rho0: float = 2650.0, g: float = 9.81) -> dict:
     """Slope [deg], runout [m], back height [m], yielded fraction and max speed of the sediment in `h`
-    (State.host() fields)."""
+    (State.host() fields), and its mean pressure over the lithostatic rho0 g (surface - z) of the same particles
+    (1 in a deposit at rest; a locked-in over-pressure pushes the toe)."""
     sed = h["phase"] == sed_phase
     x, z = h["position"][sed, 0], h["position"][sed, 1]
     xc, top = surface_heights(x, z, dx)
     band = (top > 0.15 * H0) & (top < 0.85 * H0)
     slope = math.degrees(math.atan(-np.polyfit(xc[band], top[band], 1)[0])) if band.sum() >= 3 else float("nan")
+    litho = rho0 * g * np.maximum(np.interp(x, xc, top) - z, 0.0)
+    ratio = float(np.mean(h["pressure"][sed]) / np.mean(litho)) if "pressure" in h and litho.any() else float("nan")
     return {"slope_deg": slope, "runout_m": float(x.max() + 0.5 * dx), "back_height_m": float(top[0]),
             "yielded_fraction": float(np.mean(h["yielded"][sed])) if "yielded" in h else float("nan"),
-            "max_speed": float(np.linalg.norm(h["velocity"][sed], axis=1).max()), "n_surface_fit": int(band.sum())}
+            "max_speed": float(np.linalg.norm(h["velocity"][sed], axis=1).max()), "n_surface_fit": int(band.sum()),
+            "pressure_over_lithostatic": ratio}
 
 
 def history(run: Path, dx: float) -> list[dict]:
@@ -65,6 +70,12 @@ def history(run: Path, dx: float) -> list[dict]:
     return rows
 
 
+def _print_row(r: dict) -> None:
+    print(f"t = {r['time']:.3f} s  runout {r['runout_m']:.4f} m  slope {r['slope_deg']:5.1f} deg  yielded "
+          f"{r['yielded_fraction']:.3f}  max speed {r['max_speed']:.3f} m/s  plugs {r['plug_mean_speed']:.4f} m/s  "
+          f"p / lithostatic {r['pressure_over_lithostatic']:.2f}")
+
+
 def main() -> None:
     import warp as wp
 
@@ -80,7 +91,19 @@ def main() -> None:
     ap.add_argument("--out", default=os.environ.get("OUT", "workflows/bench/results"))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scene override (repeatable)")
     ap.add_argument("--tag", default="", help="suffix of the result names")
+    ap.add_argument("--from", dest="runs", nargs="+", type=Path, metavar="RUN",
+                    help="no new run: print and write the history of these run directories (resumed segments, in "
+                         "order) at --dx")
     a = ap.parse_args()
+    if a.runs:
+        rows = [r for run in a.runs for r in history(run, a.dx)]
+        rows = [r for k, r in enumerate(rows) if k == 0 or r["time"] > rows[k - 1]["time"] + 1e-9]
+        for r in rows:
+            _print_row(r)
+        out = Path(a.out) / f"collapse_dx{a.dx:g}{a.tag}_history.json"
+        out.write_text(json.dumps({"dx": a.dx, "runs": [str(r) for r in a.runs], "history": rows}, indent=1))
+        print(f"wrote {out}")
+        return
     dev = pick_device(a.device)
     scene = load_scene("sediment_collapse2d", [f"scene.dx={a.dx}", f"scene.end_time={a.end}", *a.set])
     s = Solver(scene, dev)
@@ -93,8 +116,7 @@ def main() -> None:
     res = {"dx": a.dx, "end": a.end, "device": dev, "status": info["status"], "steps": info["steps"],
            "wall_s": wall, "particles": int(s.state.n), "set": a.set, **m, "history": history(run, a.dx)}
     for r in res["history"]:
-        print(f"t = {r['time']:.3f} s  runout {r['runout_m']:.4f} m  slope {r['slope_deg']:5.1f} deg  yielded "
-              f"{r['yielded_fraction']:.3f}  max speed {r['max_speed']:.3f} m/s  plugs {r['plug_mean_speed']:.4f} m/s")
+        _print_row(r)
     (out / f"collapse_dx{a.dx:g}{a.tag}.json").write_text(json.dumps(res, indent=1))
     print(json.dumps(res, indent=1))
 

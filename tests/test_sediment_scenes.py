@@ -289,6 +289,10 @@ def test_sediment_collapse_fails_from_rest(tmp_path):
 def test_a_resumed_run_writes_the_profiles_from_its_start_on(tmp_path):
     """--resume past some profile times: the new run's profiles.nc holds the remaining times once each (until
     session 10 the run failed at its first record, appending the passed times twice)."""
+    import json
+    import subprocess
+    import sys
+
     import xarray as xr
 
     from scourhpc.restart import particles_from_snapshot
@@ -305,6 +309,14 @@ def test_a_resumed_run_writes_the_profiles_from_its_start_on(tmp_path):
     assert solver.run(tmp_path / "b", progress=False)["status"] == "completed"
     with xr.open_dataset(tmp_path / "b" / "profiles.nc") as ds:
         assert np.allclose(ds["time"].values, [0.02, 0.03])
+    # the benchmark's history of the two segments (collapse.py --from a b): one row per time, pressure finite
+    bench = Path(__file__).resolve().parents[1] / "workflows" / "bench" / "collapse.py"
+    r = subprocess.run([sys.executable, str(bench), "--dx", "0.01", "--from", str(tmp_path / "a"), str(tmp_path / "b"),
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((tmp_path / "collapse_dx0.01_history.json").read_text())["history"]
+    assert [round(row["time"], 6) for row in rows] == [0.0, 0.01, 0.02, 0.03]
+    assert all(0.5 < row["pressure_over_lithostatic"] < 2.0 for row in rows)
 
 
 def test_profiles_next_to_end_walls_read_the_fluid_there():

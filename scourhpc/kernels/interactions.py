@@ -491,7 +491,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         # Un-yielded sediment does not deform (section 3.4.3): in the paper plugs never move, so a pair of plugs adds
         # nothing to the continuity equation. Here plugs are carried at their neighbours' mean velocity
         # (plug_velocity), a field that is not rigid; its divergence compressed the resting part of a collapsing
-        # column by 0.1 % (2.3 x lithostatic pressure at dx = 0.0025), which only the delta-SPH diffusion relaxed,
+        # column by 0.1 % (up to 3.9 x lithostatic at dx = 0.0025), which only the delta-SPH diffusion relaxed,
         # more slowly the finer the resolution (BENCHMARKS.md). So plug-plug pairs are left out of eq. 3.4.
         plug_i = float(0.0)
         if wp.static(YIELD):

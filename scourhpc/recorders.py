@@ -200,8 +200,8 @@ class OutputSchedule:
 
     def profile_due(self, t: float) -> bool:
         """Whether a profile is to be recorded at t: t has reached one or more profile times (one record, now)."""
-        k = 0
+        due = False
         while self.profile_times and t + self.eps >= self.profile_times[0]:
             self.profile_times.pop(0)
-            k += 1
-        return k > 0
+            due = True
+        return due

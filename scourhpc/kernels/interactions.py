@@ -429,7 +429,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             vol_j = m_j / rho_j
             rigid = float(0.0)
             if wp.static(YIELD):  # two plugs: their relative motion is no strain (section 3.4.3; see rates)
-                rigid = plug_i * jt[2] * (1.0 - yielded[j])
+                if plug_i > 0.0:  # only a plug reads its neighbour's flag
+                    rigid = plug_i * jt[2] * (1.0 - yielded[j])
             drho += (1.0 - rigid) * continuity_pair(rho_i, vol_j, uij, gw)  # eq. 3.4
             if wp.static(DEL):
                 if ph_j == ph_i:  # per phase, section 3.3.2

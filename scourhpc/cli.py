@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from scourhpc import __version__
-from scourhpc.scene import SceneError, case_names, case_text, load_scene
+from scourhpc.scene import SceneError, apply_overrides, case_names, case_text, load_scene, load_scene_dict
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE = 0, 1, 2, 3
 MPI_ENV = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS", "SLURM_STEP_NUM_TASKS")
@@ -76,8 +76,6 @@ def main(argv: list[str] | None = None) -> int:
 
 def cmd_cases(args) -> int:
     if args.action == "list":
-        from scourhpc.scene import load_scene_dict
-
         for n in case_names():
             d = load_scene_dict(n).get("scene", {})
             print(f"{n:24s} {d.get('description', '')}")
@@ -179,10 +177,16 @@ def cmd_run(args) -> int:
 
     wp.config.quiet = True
     wp.config.log_level = wp.LOG_WARNING  # no per-module load lines in users' logs
-    scene = load_scene(args.scene, args.set)
+    sets = list(args.set or [])
     if args.end_time is not None:
         if not args.end_time > 0:
             return _die(f"--end-time {args.end_time}: must be > 0")
+        # A longer run may ask for profiles up to its new end; a shorter one skips those it does not reach.
+        own = apply_overrides(load_scene_dict(args.scene), sets).get("scene", {}).get("end_time")
+        if not isinstance(own, int | float) or args.end_time > own:
+            sets.append(f"scene.end_time={args.end_time!r}")
+    scene = load_scene(args.scene, sets)
+    if args.end_time is not None:
         scene.end_time = args.end_time
     out = Path(args.out or f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}")
     if _under_mpi():

@@ -84,6 +84,23 @@ def test_bad_device_and_end_time():
     assert r.returncode == 2
 
 
+def test_end_time_longer_than_the_scene_admits_its_profile_times(tmp_path):
+    import xarray as xr
+
+    out = tmp_path / "long"
+    r = _cli("run", "sediment_collapse2d", "--device", "cpu", "--no-progress", "--out", str(out),
+             "--set", "scene.dx=0.01", "--set", "scene.end_time=0.004", "--set", "output.profile_times=[0.008]",
+             "--end-time", "0.01")
+    assert r.returncode == 0, r.stderr
+    with xr.open_dataset(out / "profiles.nc") as ds:
+        assert ds.sizes["time"] == 1 and abs(float(ds.time[0]) - 0.008) < 1e-3
+    assert json.loads((out / "run.json").read_text())["simulated_time"] >= 0.01 - 1e-9
+    # without --end-time the profile time past the scene's end is an input error
+    r = _cli("run", "sediment_collapse2d", "--device", "cpu", "--no-progress", "--out", str(tmp_path / "bad"),
+             "--set", "scene.end_time=0.004", "--set", "output.profile_times=[0.008]")
+    assert r.returncode == 2 and "output.profile_times" in r.stderr
+
+
 def test_levels_ignore_the_lid():
     from scourhpc.recorders import crossing_height, floor_top
 

@@ -1,0 +1,104 @@
+"""Where the surge loses its momentum: the pressure force on the water from each other phase, from snapshots.
+
+  python workflows/bench/interface_drag.py RUN_DIR [RUN_DIR ...] [--bin 0.1] [--json OUT.json]
+
+RUN_DIRs are one run or the segments of a resumed run (in order). Per snapshot: the water's x-momentum, the tip of
+the surge (largest x of a water particle with at least 3 water neighbours in 2h), and the x-force on the water
+from every other phase and from the walls, split into the back wall (x below the upstream end of the water block)
+and the rest (floor or bed), with the floor/bed force per x-bin. The force is the pressure part of eq. 3.5,
+F_i = -sum_j m_i m_j (p_i + p_j) / (rho_i rho_j) grad_i W_ij, summed in float64 over the snapshot's particles with
+masses rho0 dx^dim of their phases. Viscous parts are left out: in erodible_dambreak2d the water's viscosity is
+1e-6 Pa s and the cross-phase viscosity is their harmonic mean (effects/interface_viscosity.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from scourhpc.effects.kernel import grad_w_np
+from scourhpc.io.snapshots import read_snapshot
+
+
+def pairs_within(pos: np.ndarray, targets: np.ndarray, radius: float, chunk: int = 256) -> tuple[np.ndarray, ...]:
+    """All (i, j), i in targets, j != i with |x_i - x_j| < radius (brute force in chunks: small runs only)."""
+    ii, jj = [], []
+    for c in np.array_split(targets, max(1, len(targets) // chunk)):
+        d2 = ((pos[c, None, :] - pos[None, :, :]) ** 2).sum(-1)
+        a, b = np.nonzero(d2 < radius * radius)
+        keep = c[a] != b
+        ii.append(c[a][keep])
+        jj.append(b[keep])
+    return np.concatenate(ii), np.concatenate(jj)
+
+
+def pressure_forces(pos, rho, p, mass, h, i, j) -> np.ndarray:
+    """Pressure part of eq. 3.5 for each pair (i, j): the force on i from j (float64, rows of dim)."""
+    g = grad_w_np(pos[i] - pos[j], h, pos.shape[1])
+    return -(mass[i] * mass[j] * (p[i] + p[j]) / (rho[i] * rho[j]))[:, None] * g
+
+
+def surge_tip(pos: np.ndarray, water: np.ndarray, h: float, min_neighbours: int = 3) -> float:
+    """Largest x of a water particle with at least min_neighbours water neighbours within 2h."""
+    pw = pos[water]
+    for k in np.argsort(-pw[:, 0]):
+        if np.sum(((pw - pw[k]) ** 2).sum(-1) < 4 * h * h) - 1 >= min_neighbours:
+            return float(pw[k, 0])
+    return float("nan")
+
+
+def budget(snapshot: Path, rho0: dict[str, float], x_back: float, edges: np.ndarray) -> dict:
+    d, at = read_snapshot(snapshot)
+    names = [str(n) for n in at["phase_names"]]
+    pos, rho, p, ph = d["position"], d["density"], d["pressure"], d["phase"]
+    dx, h = float(at["dx"]), float(at["h"])
+    mass = np.array([rho0[n] for n in names])[ph] * dx ** pos.shape[1]
+    water = np.nonzero(ph == names.index("water"))[0]
+    i, j = pairs_within(pos, water, 2 * h)
+    f = pressure_forces(pos, rho, p, mass, h, i, j)[:, 0]
+    back = pos[j, 0] < x_back
+    row = {"time": float(at["time"]), "water_px": float((mass[water] * d["velocity"][water, 0]).sum()),
+           "tip_m": surge_tip(pos, ph == names.index("water"), h), "back_wall_fx": float(f[back].sum())}
+    bed = ~back & (ph[j] != names.index("water"))
+    for k, n in enumerate(names):
+        if n != "water":
+            row[f"{n}_fx"] = float(f[~back & (ph[j] == k)].sum())
+    xi = pos[i, 0]
+    row["bed_fx_per_bin"] = [float(f[bed & (xi >= a) & (xi < b)].sum()) for a, b in zip(edges[:-1], edges[1:])]
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--bin", type=float, default=0.1, help="x-bin width of the floor/bed force [m]")
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    from scourhpc.scene import validate
+
+    scene = validate(json.loads((a.runs[0] / "run.json").read_text())["scene"])
+    rho0 = {ph.name: ph.rho0 for ph in scene.phases}
+    rho0["wall"] = next((ph.rho0 for ph in scene.phases if ph.kind == "liquid"), scene.phases[0].rho0)
+    x_back = min(b.min[0] for b in scene.fluid if b.phase == "water")  # lattice sites lie dx/2 inside a block
+    edges = np.arange(scene.domain_min[0], scene.domain_max[0] + a.bin, a.bin)
+    rows = []
+    for run in a.runs:
+        for snap in sorted((run / "particles").glob("snap_*.h5")):
+            r = budget(snap, rho0, x_back, edges)
+            if rows and r["time"] <= rows[-1]["time"]:
+                continue  # a resumed segment starts with its parent's last snapshot
+            r["run"] = run.name
+            rows.append(r)
+            others = "  ".join(f"{k[:-3]} {v:+7.2f}" for k, v in r.items() if k.endswith("_fx") and k != "back_wall_fx")
+            print(f"{r['run']:>12s} t = {r['time']:.3f} s  tip {r['tip_m']:+.3f} m  water P_x {r['water_px']:7.3f} "
+                  f"kg m/s  back wall {r['back_wall_fx']:+7.2f}  {others}  [N, per m of width in 2-D]")
+    if a.json:
+        a.json.write_text(json.dumps({"bin_edges_m": edges.tolist(), "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

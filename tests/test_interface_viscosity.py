@@ -70,3 +70,58 @@ def test_pair_of_two_phases_conserves_momentum_and_dissipates():
     assert np.allclose(acc, same, rtol=1e-3)
     printed, _, _ = _pair(0.01, 1.0e4, False)
     assert np.abs(printed).max() > 1e3 * np.abs(acc).max()
+
+
+def _slip_rates(ifv: bool, slip: float = 1.0):
+    """Rates of the erodible bed (dx = 0.04, no delta-SPH, every sediment particle yielded) under a water layer that
+    slides over it at `slip` m/s while both phases are compressed at div u = -0.2 1/s."""
+    from scourhpc.scene import load_scene
+
+    scene = load_scene("erodible_dambreak2d", ["scene.dx=0.04", "physics.delta_sph=0.0",
+                                               f"physics.interface_viscosity={str(ifv).lower()}"])
+    p = Solver(scene, "cpu").particles
+    names = [ph.name for ph in scene.phases]
+    water, sand = p.phase == names.index("water"), p.phase == names.index("sediment")
+    u = np.where((water | sand)[:, None], -0.1 * (p.position - [0.0, 0.6]), 0.0)
+    u[water, 0] += slip
+    s = Solver(scene, "cpu", particles=Particles(position=p.position, velocity=u, density=p.density, phase=p.phase,
+                                                 id=p.id, mirror=p.mirror))
+    st = s.state
+    s.neighbours()
+    n = st.n
+    st.yielded.assign(np.ones(len(st.yielded), np.float32))
+    s._decide_yield = False
+    s.rates()
+    ph = st.phase.numpy()[:n]
+    return (scene, s, st.posd.numpy()[:n, :2].astype(np.float64), st.vel.numpy()[:n, :2].astype(np.float64),
+            st.pos.numpy()[:n, 3].astype(np.float64), ph, st.drho.numpy()[:n], names)
+
+
+def test_a_sediment_particle_s_divergence_leaves_out_the_water_s_slip():
+    """With the interface-viscosity effect a sediment particle's eq. 3.4 sums its own phase and the walls (the trace
+    of the per-phase velocity gradient), so the water sliding over the bed does not compress it; the water's own
+    eq. 3.4 keeps its sediment neighbours (the bed is its wall). Checked pair by pair against a float64 sum; with
+    the effect off every particle sums all its neighbours, as printed."""
+    from scourhpc.effects.continuity import continuity_np
+    from scourhpc.effects.kernel import grad_w_np
+
+    for ifv in (True, False):
+        scene, s, pos, vel, rho, ph, drho, names = _slip_rates(ifv)
+        mass = np.array([s.model.table.mass[k] for k in ph])
+        w, sed = names.index("water"), names.index("sediment")
+        top = np.flatnonzero((ph == sed) & (pos[:, 1] > 0.6 - 2.5 * scene.dx) & (pos[:, 0] < -0.2))
+        under = np.flatnonzero((ph == w) & (pos[:, 1] < 0.6 + 2.5 * scene.dx) & (pos[:, 0] < -0.2))
+        assert len(top) > 10 and len(under) > 10
+        for i in np.concatenate([top, under]):
+            xij = pos[i] - pos
+            r = np.linalg.norm(xij, axis=1)
+            nb = (r < 2.0 * scene.h) & (r > 0.0)
+            if ifv and ph[i] == sed:
+                nb &= ph != w
+            ref = continuity_np(rho[i], mass[nb] / rho[nb], vel[i] - vel[nb], grad_w_np(xij[nb], scene.h, 2))
+            assert abs(drho[i] - ref) <= 1e-4 * max(10.0, abs(ref)), (ifv, i, drho[i], ref)
+        still = _slip_rates(ifv, slip=0.0)[6]
+        if ifv:  # the top row's compression does not depend on the water's slip; the water's does
+            assert np.array_equal(drho[top], still[top]) and not np.allclose(drho[under], still[under])
+        else:
+            assert not np.allclose(drho[top], still[top], rtol=0.05)

@@ -107,8 +107,7 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
         why = "declared" if "interface_viscosity" in (scene.raw.get("physics") or {}) else \
             "implied by the mobile phases " + ", ".join(p.name for p in scene.phases) + " in the stress form"
         effects.append(Effect("interface_viscosity", "interface_viscosity", f"{why}: harmonic-mean viscosity "
-                              "across phase interfaces (continuous shear stress; eq. 3.5 within each phase; "
-                              "sediment eq. 3.4 over its own phase and the walls)", {}))
+                              "across phase interfaces (continuous shear stress; eq. 3.5 within each phase)", {}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
     plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),

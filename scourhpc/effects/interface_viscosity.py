@@ -19,13 +19,7 @@ What. A continuum has one velocity field per phase and a continuous shear stress
   so momentum is conserved, and it only removes kinetic energy of the pair's relative motion;
 - the Drucker-Prager yield criterion (3.30) keeps the strain rate of the whole neighbourhood, the other phase's
   slip included, as the paper's yield at the interface is driven by the flow's shear ("the hydrodynamic shear
-  strain at the fluid-soil interface", section 3.4.2);
-- a sediment particle's velocity divergence in eq. 3.4, the trace of the same gradient, is also taken over its
-  own phase and the walls (kernels/interactions.py, rate_pair): summed over the water, the water's slip over the
-  bed compressed the top sediment row wherever the water fraction in its support changed along the flow (under a
-  surge front), a +-2 kPa pressure carpet that held the surge back to 75 % of the rigid-floor front at 0.5 s
-  (dx = 0.02; BENCHMARKS.md). A liquid particle's eq. 3.4 keeps its sediment neighbours: the bed is its wall, and
-  their pairs are what keeps the water out of the bed, as DBC keeps it out of a wall.
+  strain at the fluid-soil interface", section 3.4.2).
 """
 
 from __future__ import annotations

@@ -412,8 +412,8 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                   vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3),
                   tau_b: wp.array(dtype=wp.vec3), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
-                  mu_i: float, sim: Sim, grid: Grid, k_i: float, plug_i: float, sed_i: float,
-                  yielded: wp.array(dtype=float), acc: wp.vec3, drho: float):
+                  mu_i: float, sim: Sim, grid: Grid, k_i: float, plug_i: float, yielded: wp.array(dtype=float),
+                  acc: wp.vec3, drho: float):
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
@@ -427,13 +427,11 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             f = wendland_f(wp.sqrt(r2) * sim.inv_h, sim.ad, sim.inv_h2)
             gw = f * xij
             vol_j = m_j / rho_j
-            keep = float(1.0)  # this pair's share in eq. 3.4
+            rigid = float(0.0)
             if wp.static(YIELD):  # two plugs: their relative motion is no strain (section 3.4.3; see rates)
                 if plug_i > 0.0:  # only a plug reads its neighbour's flag
-                    keep = 1.0 - plug_i * jt[2] * (1.0 - yielded[j])
-            if wp.static(IFV):  # a sediment particle's divergence is its skeleton's: no liquid j (see rates)
-                keep *= 1.0 - sed_i * (1.0 - jt[2] - jt[3])
-            drho += keep * continuity_pair(rho_i, vol_j, uij, gw)  # eq. 3.4
+                    rigid = plug_i * jt[2] * (1.0 - yielded[j])
+            drho += (1.0 - rigid) * continuity_pair(rho_i, vol_j, uij, gw)  # eq. 3.4
             if wp.static(DEL):
                 if ph_j == ph_i:  # per phase, section 3.3.2
                     dh = float(0.0)
@@ -499,14 +497,6 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         plug_i = float(0.0)
         if wp.static(YIELD):
             plug_i = row.sed * (1.0 - yielded[i])
-        # With the interface-viscosity effect a sediment particle's velocity gradient is taken over its own phase
-        # and the walls (effects/interface_viscosity.py), and so is its divergence in eq. 3.4: the liquid's slip
-        # over the bed, summed where the liquid fraction in the support changes (under a surge front), compressed
-        # the top sediment row into a +-2 kPa pressure carpet that held the surge back (BENCHMARKS.md). The liquid's
-        # own eq. 3.4 keeps its sediment neighbours: it sees the bed as a wall, as DBC does.
-        sed_i = float(0.0)
-        if wp.static(IFV):
-            sed_i = row.sed
         # hydrostatic density slope of the Fourtakas correction at this particle's density (effects/delta_sph.py)
         rho_h = row.rho0
         if wp.static(DHYD):
@@ -527,13 +517,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                             for j in range(rr[0], rr[1]):
                                 acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i,
                                                       pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim,
-                                                      grid, k_i, plug_i, sed_i, yielded, acc, drho)
+                                                      grid, k_i, plug_i, yielded, acc, drho)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
                             acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i, pos,
                                                   vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim, grid,
-                                                  k_i, plug_i, sed_i, yielded, acc, drho)
+                                                  k_i, plug_i, yielded, acc, drho)
         if wp.static(GRAV):
             acc += sim.gravity
         acc_out[i] = acc

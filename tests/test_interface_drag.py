@@ -74,3 +74,18 @@ def test_the_budget_of_a_dam_break_accounts_for_its_momentum(tmp_path):
     mean = np.trapezoid(force, t) / (t[-1] - t[0])
     assert rate > 20.0 and abs(mean - rate) < 0.15 * rate, (mean, rate)
     assert all(r["back_wall_fx"] > 40.0 for r in rows)  # rho g H^2 / 2 = 49 N/m on the back wall
+
+
+def test_top_row_roughness_reads_the_top_layer_only():
+    """An alternating +-A top row about P: the mean is P and the deviation from the 5-particle running mean is
+    +-(A - A/5), so its rms is 0.8 A; a rougher row below it and particles outside [x0, x1) are not read."""
+    dx = 0.01
+    x = np.arange(40) * dx
+    top = np.c_[x, np.zeros(40)]
+    below = np.c_[x, np.full(40, -dx)]
+    pos = np.vstack([top, below])
+    p = np.concatenate([700.0 + 300.0 * (-1.0) ** np.arange(40), np.random.default_rng(1).normal(0, 5e3, 40)])
+    p[:10] = 1e6  # x < 0.1: outside the span
+    mean, rms = drag.top_row_roughness(pos, p, np.ones(80, bool), 0.1 - 1e-9, 0.4 - 1e-9, dx)
+    assert abs(mean - 700.0) < 1e-9 and abs(rms - 240.0) < 1e-9
+    assert all(np.isnan(drag.top_row_roughness(pos, p, np.ones(80, bool), 0.1, 0.13, dx)))  # too few to smooth

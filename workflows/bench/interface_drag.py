@@ -5,10 +5,12 @@
 RUN_DIRs are one run or the segments of a resumed run (in order). Per snapshot: the water's x-momentum, the tip of
 the surge (largest x of a water particle with at least 3 water neighbours in 2h), and the x-force on the water
 from every other phase and from the walls, split into the back wall (x below the upstream end of the water block)
-and the rest (floor or bed), with the floor/bed force per x-bin. The force is the pressure part of eq. 3.5,
-F_i = -sum_j m_i m_j (p_i + p_j) / (rho_i rho_j) grad_i W_ij, summed in float64 over the snapshot's particles with
-masses rho0 dx^dim of their phases. Viscous parts are left out: in erodible_dambreak2d the water's viscosity is
-1e-6 Pa s and the cross-phase viscosity is their harmonic mean (effects/interface_viscosity.py).
+and the rest (floor or bed), with the floor/bed force per x-bin, and the pressure of the floor's or bed's top
+row between the gate (x = 0) and the tip: its mean and the rms of its deviation from a 5-particle running mean.
+The force is the pressure part of eq. 3.5, F_i = -sum_j m_i m_j (p_i + p_j) / (rho_i rho_j) grad_i W_ij, summed in
+float64 over the snapshot's particles with masses rho0 dx^dim of their phases. Viscous parts are left out: in
+erodible_dambreak2d the water's viscosity is 1e-6 Pa s and the cross-phase viscosity is their harmonic mean
+(effects/interface_viscosity.py).
 """
 
 from __future__ import annotations
@@ -50,6 +52,21 @@ def surge_tip(pos: np.ndarray, water: np.ndarray, h: float, min_neighbours: int 
     return float("nan")
 
 
+def top_row_roughness(pos: np.ndarray, p: np.ndarray, row: np.ndarray, x0: float, x1: float,
+                      dx: float) -> tuple[float, float]:
+    """Mean pressure of the top layer of the particles `row` (a floor or a bed) for x in [x0, x1), and the rms of
+    its deviation from a 5-particle running mean along x: the pressure carpet under the water."""
+    span = row & (pos[:, 0] >= x0) & (pos[:, 0] < x1)
+    if span.sum() < 5:
+        return float("nan"), float("nan")
+    top = span & (pos[:, -1] > pos[span, -1].max() - 0.5 * dx)
+    q = p[top][np.argsort(pos[top, 0])]
+    if len(q) < 5:
+        return float("nan"), float("nan")
+    smooth = np.convolve(q, np.ones(5) / 5.0, "valid")
+    return float(q.mean()), float(np.sqrt(np.mean((q[2:-2] - smooth) ** 2)))
+
+
 def budget(snapshot: Path, rho0: dict[str, float], x_back: float, edges: np.ndarray) -> dict:
     d, at = read_snapshot(snapshot)
     names = [str(n) for n in at["phase_names"]]
@@ -66,6 +83,8 @@ def budget(snapshot: Path, rho0: dict[str, float], x_back: float, edges: np.ndar
     for k, n in enumerate(names):
         if n != "water":
             row[f"{n}_fx"] = float(f[~back & (ph[j] == k)].sum())
+    under = ph == names.index("sediment" if "sediment" in names else "wall")  # the bed, else the floor
+    row["top_row_p_mean"], row["top_row_p_rms"] = top_row_roughness(pos, p, under, 0.0, row["tip_m"], dx)
     xi = pos[i, 0]
     row["bed_fx_per_bin"] = [float(f[bed & (xi >= a) & (xi < b)].sum()) for a, b in zip(edges[:-1], edges[1:])]
     return row
@@ -94,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(r)
             others = "  ".join(f"{k[:-3]} {v:+7.2f}" for k, v in r.items() if k.endswith("_fx") and k != "back_wall_fx")
             print(f"{r['run']:>12s} t = {r['time']:.3f} s  tip {r['tip_m']:+.3f} m  water P_x {r['water_px']:7.3f} "
-                  f"kg m/s  back wall {r['back_wall_fx']:+7.2f}  {others}  [N, per m of width in 2-D]")
+                  f"kg m/s  back wall {r['back_wall_fx']:+7.2f}  {others}  [N/m]  top row 0..tip: p "
+                  f"{r['top_row_p_mean']:6.0f} rms {r['top_row_p_rms']:5.0f} Pa")
     if a.json:
         a.json.write_text(json.dumps({"bin_edges_m": edges.tolist(), "rows": rows}, indent=1))
     return 0

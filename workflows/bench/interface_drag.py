@@ -8,7 +8,7 @@ from every other phase and from the walls, split into the back wall (x below the
 and the rest (floor or bed), with the floor/bed force per x-bin, and the pressure of the floor's or bed's top
 row between the gate (x = 0) and the tip: its mean and the rms of its deviation from a 5-particle running mean.
 The force is the pressure part of eq. 3.5, F_i = -sum_j m_i m_j (p_i + p_j) / (rho_i rho_j) grad_i W_ij, summed in
-float64 over the snapshot's particles with masses rho0 dx^dim of their phases. Viscous parts are left out: in
+float64 over the snapshot's particles with the masses of the solver's phase table. Viscous parts are left out: in
 erodible_dambreak2d the water's viscosity is 1e-6 Pa s and the cross-phase viscosity is their harmonic mean
 (effects/interface_viscosity.py).
 """
@@ -67,12 +67,16 @@ def top_row_roughness(pos: np.ndarray, p: np.ndarray, row: np.ndarray, x0: float
     return float(q.mean()), float(np.sqrt(np.mean((q[2:-2] - smooth) ** 2)))
 
 
-def budget(snapshot: Path, rho0: dict[str, float], x_back: float, edges: np.ndarray) -> dict:
+def budget(snapshot: Path, mass_of: dict[str, float], x_back: float, edges: np.ndarray,
+           after: float = -np.inf) -> dict | None:
+    """The row of one snapshot; None for a snapshot at or before `after` (a resumed segment's first one)."""
     d, at = read_snapshot(snapshot)
+    if float(at["time"]) <= after:
+        return None
     names = [str(n) for n in at["phase_names"]]
     pos, rho, p, ph = d["position"], d["density"], d["pressure"], d["phase"]
     dx, h = float(at["dx"]), float(at["h"])
-    mass = np.array([rho0[n] for n in names])[ph] * dx ** pos.shape[1]
+    mass = np.array([mass_of[n] for n in names])[ph]
     water = np.nonzero(ph == names.index("water"))[0]
     i, j = pairs_within(pos, water, 2 * h)
     f = pressure_forces(pos, rho, p, mass, h, i, j)[:, 0]
@@ -96,18 +100,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bin", type=float, default=0.1, help="x-bin width of the floor/bed force [m]")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
+    from scourhpc.phases import build_table
     from scourhpc.scene import validate
 
     scene = validate(json.loads((a.runs[0] / "run.json").read_text())["scene"])
-    rho0 = {ph.name: ph.rho0 for ph in scene.phases}
-    rho0["wall"] = next((ph.rho0 for ph in scene.phases if ph.kind == "liquid"), scene.phases[0].rho0)
+    table = build_table(scene)  # the solver's own masses, walls included
+    mass_of = {str(n): float(m) for n, m in zip(table.names, table.mass)}
     x_back = min(b.min[0] for b in scene.fluid if b.phase == "water")  # lattice sites lie dx/2 inside a block
     edges = np.arange(scene.domain_min[0], scene.domain_max[0] + a.bin, a.bin)
     rows = []
     for run in a.runs:
         for snap in sorted((run / "particles").glob("snap_*.h5")):
-            r = budget(snap, rho0, x_back, edges)
-            if rows and r["time"] <= rows[-1]["time"]:
+            r = budget(snap, mass_of, x_back, edges, rows[-1]["time"] if rows else -np.inf)
+            if r is None:
                 continue  # a resumed segment starts with its parent's last snapshot
             r["run"] = run.name
             rows.append(r)

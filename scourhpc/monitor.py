@@ -3,6 +3,15 @@ densities outside the band, particles outside the domain, a collapsing time step
 source. Particles beyond an open side are removed and counted. The state at the last passed check is kept on the
 device, so a failed run leaves a snapshot that `scourhpc run --resume` starts from.
 
+Spray. The density band is a check on the resolved flow. A detached blob of a few particles (spray thrown off a
+lamella tip) has no resolved density: in droplet_impact2d run past its end time, six particles of a blob flying at
+16 m/s passed through each other (the kernel gradient vanishes at r = 0), rose to +12 % and, flying apart, fell
+to -24 %, which ended the run although the lamella was sound. So a particle outside the band with fewer than a
+quarter of a full support's neighbours of its phase within 2h (7 in 2-D at h = 1.5 dx, 43 in 3-D at h = 1.73 dx;
+a sheet two particles thick has 9 / 73, one particle thick 4 / 36) is counted as spray (run.json diagnostics:
+`spray_out_of_band`, the most at any check) instead of failing the run. The count runs on the host, only when
+the band is exceeded; the non-finite and time-step checks still watch the spray.
+
 The checks are written once for both solvers: every value a decision rests on goes through a combining hook
 (`_combine`, `_total`, `_largest`, `_merge_worst`), the identity here; the MPI monitor (parallel/monitor.py)
 makes them collectives, so every rank reaches the same decision at the same step."""
@@ -70,6 +79,10 @@ class Monitor:
         self.energy_check = not any(sc.gravity["xyz".index(a)] != 0.0 for a in sc.periodic)
         self.ke_scale = 0.0
         self.removed: dict[str, int] = {}
+        self.spray_out_of_band = 0  # the most spray particles outside the density band at one check
+        hd = sc.h / sc.dx
+        full = math.pi * (2 * hd) ** 2 if sc.dim == 2 else 4.0 / 3.0 * math.pi * (2 * hd) ** 3
+        self.spray_neighbours = int(0.25 * full)  # fewer neighbours of its phase within 2h: spray
         self.removed_mass: dict[str, float] = {}
         self.good: dict | None = None
         t = solver.model.table
@@ -107,12 +120,11 @@ class Monitor:
         ke, u2, bad, dev, pe, outside, ei = (float(v) for v in self._combine(self.out.numpy().astype(np.float64)))
         return {"kinetic_energy": ke, "max_speed": math.sqrt(max(u2, 0.0)), "non_finite": int(bad),
                 "max_density_deviation": dev, "potential_energy": pe, "outside": int(outside),
-                "internal_energy": ei}
+                "internal_energy": ei, "spray_out_of_band": self.spray_out_of_band}
 
     # --------------------------------------------------------------------------------------------- checks
     def check(self, final: bool = False) -> dict[str, float]:
         """Raise Unstable on the first failed check; otherwise keep this state as the last good one."""
-        s = self.solver
         d = self.reduce()
         if d["non_finite"]:
             self._fail("non_finite", f"non-finite values in {d['non_finite']} particle(s)",
@@ -122,13 +134,13 @@ class Monitor:
             self._remove_outflow()
             d = self.reduce()
         if d["max_density_deviation"] > self.cfg.density_band:
-            t = s.model.table
-
-            def bad(h):
-                r0 = t.rho0[h["phase"]]
-                return (np.abs(h["density"] / r0 - 1) > self.cfg.density_band) & (t.mobile[h["phase"]] > 0)
-            self._fail("density_band", f"density departs from rho0 by {100 * d['max_density_deviation']:.1f} % "
-                       f"(band {100 * self.cfg.density_band:.0f} %, stability.density_band)", bad)
+            resolved, n_spray = self._outside_band()
+            self.spray_out_of_band = max(self.spray_out_of_band, n_spray)
+            worst = self._largest(float(np.max(np.abs(resolved), initial=0.0)))
+            if worst > self.cfg.density_band:
+                self._fail("density_band", f"density departs from rho0 by {100 * worst:.1f} % (band "
+                           f"{100 * self.cfg.density_band:.0f} %, stability.density_band)",
+                           lambda h: np.abs(resolved) > self.cfg.density_band)
         e = d["kinetic_energy"] + d["potential_energy"] + d["internal_energy"]
         if self.e0 is None:
             self.e0 = e
@@ -140,6 +152,24 @@ class Monitor:
         if not final:
             self.save_good()
         return d
+
+    def _outside_band(self) -> tuple[np.ndarray, int]:
+        """(rho / rho0 - 1 of every particle, 0 where it is in the band or spray; the spray count of the run)."""
+        s = self.solver
+        t = s.model.table
+        h = s.state.host()
+        x, ph = h["position"], h["phase"]
+        dev = np.where(t.mobile[ph] > 0, h["density"] / t.rho0[ph] - 1.0, 0.0)
+        out = np.nonzero(np.abs(dev) > self.cfg.density_band)[0]
+        r = 2.0 * s.scene.h
+        spray = []
+        for k in out:  # few: the band is rarely left
+            near = np.all(np.abs(x - x[k]) < r, axis=1) & (ph == ph[k])
+            if np.sum(np.sum((x[near] - x[k]) ** 2, axis=1) < r * r) - 1 < self.spray_neighbours:
+                spray.append(k)
+        dev[spray] = 0.0
+        dev[np.setdiff1d(np.arange(len(dev)), out)] = 0.0
+        return dev, int(self._total(np.array([float(len(spray))]))[0])
 
     def check_dt(self, dt: float, limit: str) -> None:
         if self.dt_floor == 0.0 and math.isfinite(dt) and dt > 0:

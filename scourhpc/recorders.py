@@ -111,13 +111,16 @@ class Recorders:
         self.gauge_cols = Columns(model, np.array([g.position for g in s.gauges]).reshape(-1, s.dim - 1))
         self.probes = Sampler(model, np.array([p.position for p in s.probes]).reshape(-1, s.dim))
         self.front_out = wp.zeros(1, dtype=float, device=model.device)
+        # the surge front of the liquid; of the sediment where there is no liquid (a dry granular collapse: runout)
+        self.front_kind = 0 if any(p.kind == "liquid" for p in s.phases) else 1
         self.gauges = GaugeWriter(
             f"{run_dir}/gauges.nc", scene_name=s.name, version=__version__, dim=s.dim,
             gauge_names=[g.name for g in s.gauges],
             gauge_xy=np.array([g.position for g in s.gauges]).reshape(-1, s.dim - 1),
             probe_names=[p.name for p in s.probes],
             probe_xyz=np.array([p.position for p in s.probes]).reshape(-1, s.dim),
-            has_front=s.output.front, attrs={"dx": s.dx, "h": s.h}) if write else None
+            has_front=s.output.front, front_of="liquid" if self.front_kind == 0 else "sediment",
+            attrs={"dx": s.dx, "h": s.h}) if write else None
         self.profiles = None
         self.profile_cols = None
         if s.output.profile_times:
@@ -139,11 +142,16 @@ class Recorders:
     def front(self, state, starts) -> float:
         m = self.model
         self.front_out.fill_(-1.0e30)
-        wp.launch(front_position, state.n, inputs=[state.pos, state.phase, starts, m.grid, m.sim, m.rows,
-                                                   int(m.scene.dim == 3), 1], outputs=[self.front_out],
-                  device=m.device)
-        x = float(self.front_out.numpy()[0])
+        if state.n:
+            wp.launch(front_position, state.n, inputs=[state.pos, state.phase, starts, m.grid, m.sim, m.rows,
+                                                       int(m.scene.dim == 3), 1, self.front_kind],
+                      outputs=[self.front_out], device=m.device)
+        x = self._largest(float(self.front_out.numpy()[0]))
         return x + float(m.origin[0]) if x > -1.0e29 else float("nan")
+
+    def _largest(self, x: float) -> float:
+        """This process's front -> the run's (identity: one process)."""
+        return x
 
     def sample_gauges(self, t: float, state, starts) -> dict:
         level, _ = self.gauge_cols.levels(state, starts)

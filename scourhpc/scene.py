@@ -505,7 +505,8 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
     o.done()
     for tp in out.profile_times:
         if not isinstance(tp, int | float) or not 0 <= tp <= end_time:
-            raise SceneError(f"output.profile_times: {tp!r} must be a time in [0, scene.end_time = {end_time}]")
+            raise SceneError(f"output.profile_times: {tp!r} must be a time in [0, scene.end_time = {end_time}]; to "
+                             "stop a scene early use `scourhpc run --end-time T`, which skips the profile times past T")
     if out.profile_times and not sections:
         sections = [Section(name="centre", y=math.nan if dim == 2 else 0.5 * (dlo[1] + dhi[1]))]
 

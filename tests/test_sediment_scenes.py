@@ -245,6 +245,16 @@ def test_sediment_collapse_comes_to_rest(tmp_path):
     assert abs(b["runout_m"] - a["runout_m"]) < 0.1 * dx  # and it has stopped spreading
     assert 0.25 < b["runout_m"] < 0.4  # it ran out, and stopped well short of the end wall at 0.5 m
     assert 15.0 < b["slope_deg"] < 20.0  # the acceptance band (paper 16 deg)
+    # gauges.nc: the runout history (front_position of the sand, there being no liquid) and the floor pressure
+    with xr.open_dataset(out / "gauges.nc") as g:
+        front = g["front_position"].sel(time=list(hist), method="nearest").values
+        p_floor = g["pressure"].sel(probe="floor_x0.1").values
+        assert "sediment" in g["front_position"].attrs["long_name"]
+    runout = np.array([m["runout_m"] for m in hist.values()])
+    assert np.all(np.abs(front + 0.5 * dx - runout) < 1e-6)  # the largest x of sand with neighbours: no spray here
+    assert np.all(np.diff(front) > -0.1 * dx)  # the runout only grows
+    # under the middle of the column, rho g H = 2.6 kPa at the start; the deposit there is lower at rest
+    assert 0.8 * 2650 * 9.81 * 0.1 < p_floor[0] < 1.2 * 2650 * 9.81 * 0.1 and 0.0 < p_floor[-1] < p_floor[0]
 
 
 @pytest.mark.slow

@@ -35,12 +35,14 @@ class GaugeWriter:
         probe_xyz: np.ndarray,
         has_front: bool,
         attrs: dict[str, Any] | None = None,
+        front_of: str = "liquid",
     ) -> None:
         if dim not in (2, 3):
             raise ValueError(f"GaugeWriter: dim must be 2 or 3, got {dim}")
         self.path = os.fspath(path)
         self.dim = dim
         self.has_front = bool(has_front)
+        self.front_of = front_of  # the phase kind whose front is recorded (sediment in a dry collapse)
         gauge_xy = np.asarray(gauge_xy, dtype=np.float64)
         if dim == 2 and gauge_xy.ndim == 1:
             gauge_xy = gauge_xy.reshape(-1, 1)
@@ -144,7 +146,7 @@ class GaugeWriter:
                 np.asarray(self._front, dtype=np.float64),
                 {
                     "units": "m",
-                    "long_name": "surge front position along x (liquid particles with neighbours)",
+                    "long_name": f"surge front position along x ({self.front_of} particles with neighbours)",
                 },
             )
         return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self._attrs))

@@ -50,10 +50,11 @@ def sample_points(points: wp.array(dtype=wp.vec3), pos: wp.array(dtype=wp.vec4),
 @wp.kernel
 def front_position(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
                    starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
-                   three_d: int, min_neighbours: int, out: wp.array(dtype=float)):
-    """Largest x of liquid particles with at least `min_neighbours` liquid neighbours within 2h."""
+                   three_d: int, min_neighbours: int, kind: int, out: wp.array(dtype=float)):
+    """Largest x of particles of phase kind `kind` (0 liquid, 1 sediment) with at least `min_neighbours`
+    neighbours of that kind within 2h."""
     i = wp.tid()
-    if rows[phase[i]].kind != 0:
+    if rows[phase[i]].kind != kind:
         return
     p = pos[i]
     x = wp.vec3(p[0], p[1], p[2])
@@ -65,7 +66,7 @@ def front_position(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32)
             for cx in range(lo[0], hi[0] + 1):
                 rr = cell_range(starts, cx, cy, cz, grid)
                 for j in range(rr[0], rr[1]):
-                    if j != i and rows[phase[j]].kind == 0:
+                    if j != i and rows[phase[j]].kind == kind:
                         pj = pos[j]
                         d = x - wp.vec3(pj[0], pj[1], pj[2])
                         if wp.dot(d, d) < sim.support2:

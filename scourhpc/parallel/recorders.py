@@ -10,9 +10,7 @@ rank, which can only lower it; its owner sees them all).
 from __future__ import annotations
 
 import numpy as np
-import warp as wp
 
-from scourhpc.kernels.sampling import front_position
 from scourhpc.model import Model
 from scourhpc.parallel import decomp
 from scourhpc.recorders import Recorders, Sampler
@@ -47,12 +45,5 @@ class ParallelRecorders(Recorders):
         if self.profile_cols is not None:
             self.profile_cols.sampler = OwnedSampler(self.profile_cols.sampler, solver)
 
-    def front(self, state, starts) -> float:
-        m = self.model
-        self.front_out.fill_(-1.0e30)
-        if state.n:
-            wp.launch(front_position, state.n, inputs=[state.pos, state.phase, starts, m.grid, m.sim, m.rows,
-                                                       int(m.scene.dim == 3), 1], outputs=[self.front_out],
-                      device=m.device)
-        x = float(self.solver.comm.allreduce(float(self.front_out.numpy()[0]), "max")[0])
-        return x + float(m.origin[0]) if x > -1.0e29 else float("nan")
+    def _largest(self, x: float) -> float:
+        return float(self.solver.comm.allreduce(x, "max")[0])

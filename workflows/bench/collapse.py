@@ -101,6 +101,7 @@ def main() -> None:
         for r in rows:
             _print_row(r)
         out = Path(a.out) / f"collapse_dx{a.dx:g}{a.tag}_history.json"
+        out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"dx": a.dx, "runs": [str(r) for r in a.runs], "history": rows}, indent=1))
         print(f"wrote {out}")
         return

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One lent-GPU measurement batch (run from the repo root on the device machine, PYTHONPATH set, $OUT given).
 #   bash workflows/bench/device_batch.sh A [ITEM]  device-step modes, dambreak3d laminar timings, H1-H4 gauges to 2 s
-#   bash workflows/bench/device_batch.sh erodible MODE [SECONDS]   erodible_dambreak2d dx=0.005 to 1 s (resumable)
+#   bash workflows/bench/device_batch.sh erodible MODE [SECONDS] [DX]  erodible_dambreak2d to 1 s, dx 0.002 (resumable)
 #   bash workflows/bench/device_batch.sh collapse MODE [SECONDS]   sediment_collapse2d dx=0.002 to 1.0 s (resumable)
 # Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
 # what finished (the device returns at most 8 files). Long runs live under /tmp/runs and resume on the next call.
@@ -20,7 +20,7 @@ item() {  # name seconds command...
   pack "$name" "/tmp/res/$name"
 }
 long_run() {  # scene dx end mode seconds: each call is a new segment that resumes from the last one's snapshot
-  local scene=$1 dx=$2 end=$3 mode=$4 secs=$5 root=/tmp/runs/$1
+  local scene=$1 dx=$2 end=$3 mode=$4 secs=$5 root=/tmp/runs/$1_dx$2
   mkdir -p "$root"
   local k prev resume=()
   k=$(ls -d "$root"/seg*/ 2>/dev/null | wc -l)
@@ -53,7 +53,7 @@ case "${1:-A}" in
     item gauges3d 200 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 --settings artificial --steps 5 \
       --gauges-to 2.0 --out /tmp/res/gauges3d
     ;;
-  erodible) long_run erodible_dambreak2d 0.005 1.0 "${2:-graph}" "${3:-540}" ;;
+  erodible) long_run erodible_dambreak2d "${4:-0.002}" 1.0 "${2:-graph}" "${3:-540}" ;;
   collapse) long_run sediment_collapse2d 0.002 1.0 "${2:-graph}" "${3:-540}" ;;
 esac
 echo "done $(date +%T)" >> "$OUT/log.txt"

@@ -10,7 +10,8 @@ to -24 %, which ended the run although the lamella was sound. So a particle outs
 quarter of a full support's neighbours of its phase within 2h (7 in 2-D at h = 1.5 dx, 43 in 3-D at h = 1.73 dx;
 a sheet two particles thick has 9 / 73, one particle thick 4 / 36) is counted as spray (run.json diagnostics:
 `spray_out_of_band`, the most at any check) instead of failing the run. The count runs on the host, only when
-the band is exceeded; the non-finite and time-step checks still watch the spray.
+the band is exceeded (a host copy of the state at each check while it is); the non-finite and time-step checks
+still watch the spray.
 
 The checks are written once for both solvers: every value a decision rests on goes through a combining hook
 (`_combine`, `_total`, `_largest`, `_merge_worst`), the identity here; the MPI monitor (parallel/monitor.py)

@@ -80,11 +80,11 @@ class Monitor:
         self.energy_check = not any(sc.gravity["xyz".index(a)] != 0.0 for a in sc.periodic)
         self.ke_scale = 0.0
         self.removed: dict[str, int] = {}
+        self.removed_mass: dict[str, float] = {}
         self.spray_out_of_band = 0  # the most spray particles outside the density band at one check
         hd = sc.h / sc.dx
         full = math.pi * (2 * hd) ** 2 if sc.dim == 2 else 4.0 / 3.0 * math.pi * (2 * hd) ** 3
         self.spray_neighbours = int(0.25 * full)  # fewer neighbours of its phase within 2h: spray
-        self.removed_mass: dict[str, float] = {}
         self.good: dict | None = None
         t = solver.model.table
         mob = t.kind < 2
@@ -161,16 +161,15 @@ class Monitor:
         h = s.state.host()
         x, ph = h["position"], h["phase"]
         dev = np.where(t.mobile[ph] > 0, h["density"] / t.rho0[ph] - 1.0, 0.0)
-        out = np.nonzero(np.abs(dev) > self.cfg.density_band)[0]
+        resolved = np.abs(dev) > self.cfg.density_band
         r = 2.0 * s.scene.h
-        spray = []
-        for k in out:  # few: the band is rarely left
+        n_spray = 0
+        for k in np.nonzero(resolved)[0]:  # few: the band is rarely left
             near = np.all(np.abs(x - x[k]) < r, axis=1) & (ph == ph[k])
             if np.sum(np.sum((x[near] - x[k]) ** 2, axis=1) < r * r) - 1 < self.spray_neighbours:
-                spray.append(k)
-        dev[spray] = 0.0
-        dev[np.setdiff1d(np.arange(len(dev)), out)] = 0.0
-        return dev, int(self._total(np.array([float(len(spray))]))[0])
+                resolved[k] = False
+                n_spray += 1
+        return np.where(resolved, dev, 0.0), int(self._total(np.array([float(n_spray)]))[0])
 
     def check_dt(self, dt: float, limit: str) -> None:
         if self.dt_floor == 0.0 and math.isfinite(dt) and dt > 0:

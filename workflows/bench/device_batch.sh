@@ -28,6 +28,8 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
     prev=$root/seg$j
     ls "$prev"/particles/snap_*.h5 >/dev/null 2>&1 && { resume=(--resume "$prev"); break; }
   done
+  # a fresh machine continues from the snapshot an earlier lease sent back (carry .device/resume)
+  [ ${#resume[@]} -eq 0 ] && [ -f ".device/resume/$1_dx$2.h5" ] && resume=(--resume ".device/resume/$1_dx$2.h5")
   local dir=$root/seg$k
   echo "== $scene seg$k $mode resume=${resume[*]:-none} ($(date +%T))" | tee -a "$OUT/log.txt"
   SCOURHPC_DEVICE_STEPS=$mode timeout "$secs" python3 -m scourhpc run "$scene" --device cuda:0 --no-progress \
@@ -41,8 +43,13 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
     mkdir -p "/tmp/pack/$scene/${d##*/}"
     cp "$d"/*.nc "$d"/*.json "$d.log" "/tmp/pack/$scene/${d##*/}/" 2>/dev/null
   done
-  ls -t "$dir"/particles/snap_*.h5 2>/dev/null | head -1 | xargs -r -I{} cp {} "/tmp/pack/$scene/"
   pack "$scene" "/tmp/pack/$scene"
+  # the newest snapshot travels apart, gzipped in parts of < 16 MiB (the device returns no larger file):
+  # cat ${scene}_dx${dx}.h5.gz.* | gunzip > .device/resume/${scene}_dx${dx}.h5 resumes it on a fresh machine
+  local snap
+  snap=$(ls -t "$root"/seg*/particles/snap_*.h5 2>/dev/null | head -1)
+  rm -f "$OUT/$1_dx$2.h5.gz."*
+  [ -n "$snap" ] && gzip -c "$snap" | split -b 15M - "$OUT/$1_dx$2.h5.gz."
 }
 case "${1:-A}" in
   A)

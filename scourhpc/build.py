@@ -25,6 +25,7 @@ class Particles:
     id: np.ndarray  # (N,) int32
     mirror: np.ndarray | None = None  # (N, dim) wall particle -> its mirror point in the fluid (0 for fluid)
     yielded: np.ndarray | None = None  # (N,) yielded flags of a resumed run (None: all start yielded)
+    anchor: np.ndarray | None = None  # (N,) plugs' path lengths to the walls of a resumed run (None: floating)
 
     @property
     def n(self) -> int:

@@ -10,6 +10,7 @@ import warp as wp
 
 from scourhpc.build import Particles
 from scourhpc.effects.kernel import alpha_d
+from scourhpc.effects.plug_anchor import FLOATING
 from scourhpc.kernels.interactions import PhaseRow, Sim, fast_math_for, make_passes
 from scourhpc.kernels.neighbours import Grid, gather
 from scourhpc.phases import PhaseTable, build_table
@@ -40,6 +41,8 @@ class Model:
         sim.cs_delta2 = (ph.les_cs * scene.dx) ** 2
         sim.hold_len = 0.5 * h
         sim.p_back = ph.background_pressure
+        diag = math.dist(scene.domain_min, scene.domain_max)
+        sim.anchor_reach = 2.0 * diag  # longer than any path through a connected bed (effects/plug_anchor.py)
         self.sim = sim
         self.grid, self.grid_shape, self.origin = make_grid(scene)
         # the exact float64 period the integrator wraps positions into (Grid.period_x is float32)
@@ -122,7 +125,12 @@ class State:
     def fields(self) -> tuple[str, ...]:
         """Arrays that travel with the particles (sort, migration, halos). The suspension concentration is an
         output of the stress pass that snapshots record, so it travels too where the plan computes it."""
-        return self.FIELDS + (("conc",) if self.model.plan.suspension else ())
+        return self.FIELDS + (("conc",) if self.model.plan.suspension else ()) + (("anchor",) if self.plugs else ())
+
+    @property
+    def plugs(self) -> bool:
+        """Whether the plan moves un-yielded sediment as plugs (their path lengths to the walls then travel)."""
+        return self.model.passes.plug_anchor is not None
 
     def __init__(self, model: Model, particles: Particles, capacity: int | None = None):
         self.model = model
@@ -156,6 +164,9 @@ class State:
         self.yielded = wp.full(cap, 1.0, dtype=float, device=d)
         self.yield_next = wp.full(cap, 1.0, dtype=float, device=d)
         self.conc = mk(float) if self.model.plan.suspension else one(float)
+        # each plug's path length to the walls (effects/plug_anchor.py), relaxed once per evaluation
+        self.anchor = wp.full(cap, FLOATING, dtype=float, device=d) if self.plugs else one(float)
+        self.anchor_next = wp.full(cap, FLOATING, dtype=float, device=d) if self.plugs else one(float)
 
         self.spare = {f: mk(getattr(self, f).dtype) for f in self.fields}
 
@@ -183,6 +194,12 @@ class State:
             flags = np.pad(np.asarray(p.yielded, np.float32), (0, self.capacity - n), constant_values=1.0)
             self.yielded.assign(flags)
             self.yield_next.assign(flags)
+        if self.plugs:
+            d = np.full(self.capacity, FLOATING, np.float32)
+            if p.anchor is not None:
+                d[:n] = np.minimum(np.asarray(p.anchor, np.float64), FLOATING)
+            self.anchor.assign(d)
+            self.anchor_next.assign(d)
         self.n = n
 
     def permute(self, order: wp.array) -> None:
@@ -210,4 +227,6 @@ class State:
             out["yielded"] = self.yielded.numpy()[:n] > 0.5
         if self.model.plan.suspension:
             out["concentration"] = self.conc.numpy()[:n].astype(np.float64)
+        if self.plugs:  # path length of each plug to the walls; FLOATING for the rest (effects/plug_anchor.py)
+            out["plug_anchor"] = self.anchor.numpy()[:n].astype(np.float64)
         return out

@@ -219,8 +219,9 @@ class Monitor:
         keep = ~through_open
         st = s.state
         yielded = st.yielded.numpy()[: st.n][keep]
+        anchor = h["plug_anchor"][keep] if "plug_anchor" in h else None
         parts = Particles(position=x[keep], velocity=h["velocity"][keep], density=h["density"][keep],
-                          phase=h["phase"][keep], id=h["id"][keep], mirror=h["wall_mirror"][keep])
+                          phase=h["phase"][keep], id=h["id"][keep], mirror=h["wall_mirror"][keep], anchor=anchor)
         st.load(parts)
         y = np.ones(st.capacity, np.float32)
         y[: st.n] = yielded

@@ -33,5 +33,6 @@ def particles_from_snapshot(path: str | Path, scene: Scene) -> tuple[Particles, 
     parts = Particles(position=fields["position"].astype(np.float64), velocity=fields["velocity"].astype(np.float64),
                       density=fields["density"].astype(np.float64), phase=phase,
                       id=fields["id"].astype(np.int32), mirror=fields.get("wall_mirror"),
-                      yielded=fields["yielded"].astype(np.float64) if "yielded" in fields else None)
+                      yielded=fields["yielded"].astype(np.float64) if "yielded" in fields else None,
+                      anchor=fields.get("plug_anchor"))
     return parts, float(attrs["time"]), int(attrs["step"])

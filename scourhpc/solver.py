@@ -142,8 +142,12 @@ class Solver:
                                                    m.jtab, st.tau_a, st.tau_b, st.yielded, st.uvisc, st.mu_eff],
                       outputs=[st.acc, st.drho], device=self.device)
             if m.passes.plug_velocity is not None:
+                wp.launch(m.passes.plug_anchor, st.n, inputs=[st.pos, st.phase, c.starts, m.grid, m.sim, m.rows,
+                                                             st.yielded, st.anchor], outputs=[st.anchor_next],
+                          device=self.device)
+                st.anchor, st.anchor_next = st.anchor_next, st.anchor
                 wp.launch(m.passes.plug_velocity, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim,
-                                                               m.rows, st.yielded], outputs=[st.uvisc],
+                                                               m.rows, st.yielded, st.anchor], outputs=[st.uvisc],
                           device=self.device)
 
     def _max_force(self) -> int:
@@ -257,7 +261,7 @@ class Solver:
         """What a captured graph is bound to: the particle count and every buffer a step reads or swaps."""
         st, c = self.state, self.cells
         ptrs = [getattr(st, f).ptr for f in st.fields] + [a.ptr for a in st.spare.values()]
-        ptrs += [st.yielded.ptr, st.yield_next.ptr, c.keys.ptr, c.order.ptr, c.starts.ptr]
+        ptrs += [st.yielded.ptr, st.yield_next.ptr, st.anchor_next.ptr, c.keys.ptr, c.order.ptr, c.starts.ptr]
         return (st.n, *ptrs)
 
     def _graph(self):

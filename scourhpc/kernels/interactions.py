@@ -26,6 +26,7 @@ from scourhpc.effects.interface_viscosity import interface_viscosity
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
 from scourhpc.effects.mirror_boundary import wall_pressure_value
+from scourhpc.effects.plug_anchor import FLOATING, anchor_link, anchored
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
 from scourhpc.effects.pressure import pressure_pair
 from scourhpc.effects.rheology import hbp_viscosity
@@ -53,6 +54,7 @@ class Sim:
     cs_delta2: float  # (C_s dx)^2 of the Smagorinsky model, eq. 3.14
     hold_len: float  # h / 2: the lever of the holding stress of resting sediment (effects/yield_dp.py)
     p_back: float  # background pressure p_b of the momentum equation (effects/pressure.py), with the plan's flag
+    anchor_reach: float  # path length to a wall past which a plug floats (effects/plug_anchor.py)
 
 
 @wp.struct
@@ -83,11 +85,12 @@ class PhaseRow:
 
 
 class Passes:
-    def __init__(self, stress, rates, wall_ghosts=None, plug_velocity=None):
+    def __init__(self, stress, rates, wall_ghosts=None, plug_velocity=None, plug_anchor=None):
         self.stress = stress
         self.rates = rates
         self.wall_ghosts = wall_ghosts  # the walls' ghost velocity (stress form) and/or mirror pressure
         self.plug_velocity = plug_velocity
+        self.plug_anchor = plug_anchor  # with plug_velocity: each plug's path length to the walls
 
     @property
     def mirror_passes(self) -> bool:
@@ -154,10 +157,11 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     @wp.func
     def plug_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow), sim: Sim, grid: Grid,
-                  acc: wp.vec4) -> wp.vec4:
-        """One neighbour of a plug: sediment and walls into its Shepard mean (other phases do not carry it)."""
+                  fixed: float, anchor: wp.array(dtype=float), acc: wp.vec4) -> wp.vec4:
+        """One neighbour of a plug: sediment and walls into its Shepard mean (other phases do not carry it); an
+        anchored plug (fixed = 1) takes the walls and the other anchored plugs only (effects/plug_anchor.py)."""
         row = rows[phase[j]]
-        if row.sed > 0.5 or row.mobile < 0.5:
+        if row.mobile < 0.5 or (row.sed > 0.5 and (fixed < 0.5 or anchored(anchor[j], sim.anchor_reach) > 0.5)):
             acc = shepard_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
         return acc
 
@@ -531,10 +535,48 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             drho *= row.mobile
         drho_out[i] = drho
 
+    @wp.func
+    def anchor_pair(i: int, j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+                    rows: wp.array(dtype=PhaseRow), yielded: wp.array(dtype=float), anchor: wp.array(dtype=float),
+                    sim: Sim, grid: Grid, d: float) -> float:
+        """d lowered by the path through neighbour j (a wall, or another plug and its path)."""
+        if j == i:
+            return d
+        pj = pos[j]
+        r = wp.length(image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid))
+        rj = rows[phase[j]]
+        return anchor_link(d, r, sim.h, anchor[j], 1.0 - rj.mobile, rj.sed * (1.0 - yielded[j]))
+
+    @wp.kernel(module="unique", module_options=_OPTS)
+    def plug_anchor(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32),
+                    grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow), yielded: wp.array(dtype=float),
+                    anchor: wp.array(dtype=float), anchor_next: wp.array(dtype=float)):
+        """One sweep of each plug's path length to the walls through other plugs (effects/plug_anchor.py)."""
+        i = wp.tid()
+        row = rows[phase[i]]
+        d = float(FLOATING)
+        if row.sed > 0.5 and yielded[i] < 0.5:
+            p4 = pos[i]
+            xi = wp.vec3(p4[0], p4[1], p4[2])
+            lo = scan_lo(xi, grid)
+            hi = scan_hi(xi, grid)
+            for cz in range(lo[2], hi[2] + 1):
+                for cy in range(lo[1], hi[1] + 1):
+                    if wp.static(PER):
+                        for cx in range(lo[0], hi[0] + 1):
+                            rr = cell_range(starts, cx, cy, cz, grid)
+                            for j in range(rr[0], rr[1]):
+                                d = anchor_pair(i, j, xi, pos, phase, rows, yielded, anchor, sim, grid, d)
+                    else:
+                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
+                        for j in range(rr[0], rr[1]):
+                            d = anchor_pair(i, j, xi, pos, phase, rows, yielded, anchor, sim, grid, d)
+        anchor_next[i] = d
+
     @wp.kernel(module="unique", module_options=_OPTS)
     def plug_velocity(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
                       starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
-                      yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3)):
+                      yielded: wp.array(dtype=float), anchor: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3)):
         """Velocity of un-yielded sediment (section 3.4.3): it does not deform (du/dt = 0 for a plug that moves
         with its surroundings) but is carried as a rigid plug, at the Shepard average velocity of the sediment
         around it (itself included). A plug inside a resting bed is at rest; a plug that moves with its
@@ -554,6 +596,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         xi = wp.vec3(p4[0], p4[1], p4[2])
         lo = scan_lo(xi, grid)
         hi = scan_hi(xi, grid)
+        fixed = anchored(anchor[i], sim.anchor_reach)
         acc = wp.vec4()
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
@@ -562,12 +605,13 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                acc = plug_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+                                acc = plug_pair(j, xi, pos, vel, phase, rows, sim, grid, fixed, anchor, acc)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            acc = plug_pair(j, xi, pos, vel, phase, rows, sim, grid, acc)
+                            acc = plug_pair(j, xi, pos, vel, phase, rows, sim, grid, fixed, anchor, acc)
         uvisc[i] = wp.vec3(acc[0], acc[1], acc[2]) / acc[3]  # acc[3] > 0: i is in its own sum
 
     return Passes(stress=stress if LAM else None, rates=rates, wall_ghosts=wall_ghosts if (LAM or MDBC) else None,
-                  plug_velocity=plug_velocity if (LAM and YIELD) else None)
+                  plug_velocity=plug_velocity if (LAM and YIELD) else None,
+                  plug_anchor=plug_anchor if (LAM and YIELD) else None)

@@ -468,7 +468,12 @@ class ParallelSolver(Solver):
     def _refresh(self) -> None:
         """Halo copies of what the step changed in the owners' state (REFRESH_FIELDS; the halo build sent the
         rest)."""
-        self._transfer(REFRESH_FIELDS, self._send_sorted, self._scatter)
+        self._transfer(self._refresh_fields, self._send_sorted, self._scatter)
+
+    @property
+    def _refresh_fields(self) -> tuple[str, ...]:
+        """REFRESH_FIELDS, and the plugs' path lengths, which each evaluation relaxes (effects/plug_anchor.py)."""
+        return REFRESH_FIELDS + (("anchor",) if self.state.plugs else ())
 
     def rates(self) -> None:
         if self._stale:  # the corrector evaluation: halos must carry the owners' half-step state
@@ -483,7 +488,7 @@ class ParallelSolver(Solver):
     def _overlapped_rates(self) -> None:
         """The corrector's evaluation with its halo refresh in flight (module docstring, "overlap")."""
         band = self._band_gather()
-        pending = self._transfer_start(REFRESH_FIELDS, self._send_sorted)
+        pending = self._transfer_start(self._refresh_fields, self._send_sorted)
         super().rates()  # the whole rank on stale halos: exact outside the band
         self._stale = True
         arrays, hslot = band["arrays"], band["hslot"]

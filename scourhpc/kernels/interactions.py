@@ -586,7 +586,9 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         the plugs on the floor under a deposit's toe slid with the yielded sediment beside them (sediment_collapse2d
         at dx = 0.01 crept at 1 cm/s; with the walls it rests, BENCHMARKS.md "Does the deposit come to rest?").
         Until session 9 only plugs with no yielded neighbour counted them; with DBC walls, which held a deposit
-        1.6 dx off the floor, counting them always changed little. Written over uvisc of un-yielded sediment after
+        1.6 dx off the floor, counting them always changed little. A plug anchored to a wall through other plugs
+        (plug_anchor, effects/plug_anchor.py) averages the walls and the anchored plugs only: a yielded layer
+        sliding over a bed no longer drags the bed beneath it. Written over uvisc of un-yielded sediment after
         the rates pass, where the integrator reads it."""
         i = wp.tid()
         row = rows[phase[i]]

@@ -4,7 +4,9 @@
 #   bash workflows/bench/device_batch.sh erodible MODE [SECONDS] [DX]  erodible_dambreak2d to 1 s, dx 0.002 (resumable)
 #   bash workflows/bench/device_batch.sh collapse MODE [SECONDS]   sediment_collapse2d dx=0.002 to 1.0 s (resumable)
 # Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
-# what finished (the device returns at most 8 files). Long runs live under /tmp/runs and resume on the next call.
+# what finished (the device returns at most 8 files). Long runs live under /tmp/runs and resume on the next call;
+# each call also sends back the newest snapshot (<scene>_dx<dx>.h5.gz.*), which a fresh machine resumes from when
+# it is carried as .device/resume/<scene>_dx<dx>.h5 (the run then spans leases and sessions).
 set -u
 OUT=${OUT:?}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$OUT/gpu.txt" 2>&1

@@ -71,8 +71,8 @@ def test_poiseuille_sheared_layers_stay_stable(tmp_path):
 
 
 def test_erodible_dambreak_short_run(tmp_path):
-    scene = load_scene("erodible_dambreak2d", ["scene.dx=0.02", "scene.end_time=0.02",
-                                               "output.profile_times=[0.0, 0.02]"])
+    scene = load_scene("erodible_dambreak2d", ["scene.dx=0.02", "scene.end_time=0.05",
+                                               "output.profile_times=[0.0, 0.05]"])
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"
@@ -83,6 +83,10 @@ def test_erodible_dambreak_short_run(tmp_path):
     sed = h["phase"] == 1
     assert 0.0 <= h["concentration"].min() and h["concentration"].max() <= 1.0
     assert h["yielded"][sed].mean() < 0.5  # most of the bed stays unyielded early on
+    # the un-yielded bed below the top rows rests on the floor (effects/plug_anchor.py): before plugs were
+    # anchored it was dragged along by the yielded top rows, 1.5-1.9 mm/s on average at 0.05 s
+    deep = sed & (h["position"][:, 1] < 0.6 - 3 * scene.dx)
+    assert np.linalg.norm(h["velocity"][deep], axis=1).mean() < 5e-4
     ds = xr.open_dataset(tmp_path / "run" / "profiles.nc")
     assert ds.bed_level.dims == ("time", "section", "x") and ds.sizes["time"] == 2
     bed0 = ds.bed_level.isel(time=0, section=0).values

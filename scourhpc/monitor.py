@@ -221,11 +221,9 @@ class Monitor:
         yielded = st.yielded.numpy()[: st.n][keep]
         anchor = h["plug_anchor"][keep] if "plug_anchor" in h else None
         parts = Particles(position=x[keep], velocity=h["velocity"][keep], density=h["density"][keep],
-                          phase=h["phase"][keep], id=h["id"][keep], mirror=h["wall_mirror"][keep], anchor=anchor)
-        st.load(parts)
-        y = np.ones(st.capacity, np.float32)
-        y[: st.n] = yielded
-        st.yielded.assign(y)
+                          phase=h["phase"][keep], id=h["id"][keep], mirror=h["wall_mirror"][keep],
+                          yielded=yielded, anchor=anchor)
+        st.load(parts)  # flags and path lengths go with the particles that stay
         s.neighbours()
 
     # ------------------------------------------------------------------------------------------ last good

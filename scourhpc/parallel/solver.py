@@ -49,7 +49,6 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import warp as wp
@@ -63,23 +62,19 @@ from scourhpc.parallel.buffers import Buffers
 from scourhpc.parallel.comm import Comm, RemoteFailure
 from scourhpc.parallel.config import ParallelConfig
 from scourhpc.parallel.kernels import (
-    band_flags,
-    band_index,
-    band_starts,
-    classify,
     compact_index,
     flag_total,
     invert,
-    mirror_reach,
     near_slab,
     scatter,
-    scatter_pairs,
     sort_keys,
     starts_from_keys,
     zero_ghost_float,
     zero_ghost_vec3,
 )
+from scourhpc.parallel.migration import TAG_BASE, Migration
 from scourhpc.parallel.monitor import ParallelMonitor
+from scourhpc.parallel.overlap import OverlapBand
 from scourhpc.phases import build_table
 from scourhpc.plan import plan_flags
 from scourhpc.recorders import OutputSchedule
@@ -93,13 +88,8 @@ POST_STRESS_FIELDS = ("tau_a", "tau_b", "yielded", "conc", "mu_eff")  # mu_eff: 
 # densities, velocities and pressures, the yield flags (stress pass), the predictor's accelerations (read by
 # the yield decision of the corrector's stress pass); phase, id and wall mirrors never change within a step
 REFRESH_FIELDS = ("pos", "vel", "yielded", "acc")
-# per-particle fields no evaluation reads or writes (the integrator's, the sort's, the decomposition's): left out
-# of the overlap band's copy
-NOT_EVALUATED = ("posd", "posd0", "rhod", "rhod0", "vel0", "id", "ghost")
 DT_LIMITS = ("force", "sound", "viscous", "output time")
 SHIFT_DEPTH = 2  # the shifting pass: concentration, then its gradient, both over neighbours
-COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
-TAG_BASE = 100
 
 
 class ParallelState(State):
@@ -175,38 +165,13 @@ class HookedTimer(PassTimer):
         return super().__call__(name)
 
 
-class BandTimer:
-    """The timer the band's evaluation runs under: its passes are booked as band_<pass>, and no hook fires (the
-    band has no halo exchange of its own)."""
-
-    def __init__(self, timer: PassTimer):
-        self.timer = timer
-
-    def __call__(self, name: str):
-        return PassTimer.__call__(self.timer, "band_" + name)
-
-
-class BandState:
-    """State-like view of the band's sub-problem: every per-particle State field gathered at the band's indices
-    (`arrays`), the absent effects' placeholders shared; the serial evaluation runs on it unchanged."""
-
-    def __init__(self, full: State, n: int, arrays: dict[str, wp.array]):
-        for k, v in vars(full).items():
-            if isinstance(v, wp.array):
-                setattr(self, k, v)
-        for k, v in arrays.items():
-            setattr(self, k, v)
-        self.n = self.capacity = n
-        self.model, self.device = full.model, full.device
-
-
 def subset(p: Particles, mask: np.ndarray) -> Particles:
     """The particles where `mask` holds, every per-particle field of the dataclass kept (wall mirrors, ...)."""
     return dataclasses.replace(p, **{f.name: getattr(p, f.name)[mask] for f in dataclasses.fields(p)
                                      if isinstance(getattr(p, f.name), np.ndarray)})
 
 
-class ParallelSolver(Solver):
+class ParallelSolver(Migration, OverlapBand, Solver):
     def __init__(self, scene: Scene, device: str, comm: Comm, particles: Particles | None = None,
                  config: ParallelConfig | None = None):
         """Communication-free: every rank builds (or reads) the whole particle set and keeps its slab, so a
@@ -484,109 +449,6 @@ class ParallelSolver(Solver):
         super().rates()
         self._stale = True  # the serial step integrates after every evaluation
 
-    # ------------------------------------------------------------------------------------------ overlap
-    def _overlapped_rates(self) -> None:
-        """The corrector's evaluation with its halo refresh in flight (module docstring, "overlap")."""
-        band = self._band_gather()
-        pending = self._transfer_start(self._refresh_fields, self._send_sorted)
-        super().rates()  # the whole rank on stale halos: exact outside the band
-        self._stale = True
-        arrays, hslot = band["arrays"], band["hslot"]
-
-        def deliver(f: str, src: wp.array, n: int) -> None:  # arrived halo values into the band's copy
-            wp.launch(scatter, n, inputs=[src, hslot], outputs=[arrays[f]], device=self.device)
-
-        self._transfer_finish(pending, deliver, overlapped=True)
-        self._band_rates(band)
-
-    def _band_widths(self) -> tuple[float, float]:
-        """(d_band, d_sub): depths into the slab, from its nearer face, of the band whose results a stale halo
-        value can reach and of the sub-problem that evaluates the band exactly.
-
-        Each neighbour pass carries a value 2h. The wall-velocity pass reads around the wall's mirror point, not
-        the wall: a mirror offset toward a face makes a deeper wall read stale halos (toward: the band grows by
-        the largest such shift among mirror points within 2h + skin of a face); one away from the faces makes a
-        wall near the sub-problem's inner edge read beyond it (away: the sub-problem grows by the largest such
-        shift among the walls the band depends on). Walls never move, so this is worked out once per set of
-        cuts (two small reductions); halos are in the band whatever their position."""
-        if self._widths is None:
-            st, n = self.state, self.state.n
-            h2, skin = 2.0 * self.scene.h, self.skin
-            k, wall = self._chain
-            toward = away = 0.0
-            if wall and n:
-                lo, hi = decomp.slab_extent(self.cuts, self.comm.rank, self.period, self.extent[0])
-                out = self.buf.scratch("mirror_reach", float, 2)
-
-                def reduce(zone: float) -> np.ndarray:
-                    out.zero_()
-                    wp.launch(mirror_reach, n, inputs=[st.posd, st.ghost, st.mirror, self.axis, lo, hi, h2 + skin,
-                                                       zone], outputs=[out], device=self.device)
-                    return out.numpy()[:2].astype(np.float64)
-
-                toward = float(reduce(0.0)[0])
-                away = float(reduce(k * h2 + toward + skin + (k - 1) * h2)[1])  # walls within 2(k-1)h of the band
-            d_band = k * h2 + toward + skin  # halos may have come `skin` into the slab since they were chosen
-            d_sub = d_band + k * h2 + away + skin
-            if wall:  # halo walls whose mirror points into the slab read up to 2h beyond it
-                d_sub = max(d_sub, self._mirror_global + h2 + 2.0 * skin)
-            self._widths = (d_band, d_sub)
-        return self._widths
-
-    def _band_gather(self) -> dict:
-        """Select the band (redone) and its sub-problem, and copy every per-particle field of the sub-problem
-        before the evaluation overwrites any."""
-        st, n = self.state, self.state.n
-        with self._wall("halo_band"):
-            d_band, d_sub = self._band_widths()
-            lo, hi = decomp.slab_extent(self.cuts, self.comm.rank, self.period, self.extent[0])
-            fb, fs = self.buf.scratch("band_fb", wp.int32, n), self.buf.scratch("band_fs", wp.int32, n)
-            sb, ss = self.buf.scratch("band_sb", wp.int32, n), self.buf.scratch("band_ss", wp.int32, n)
-            wp.launch(band_flags, n, inputs=[st.posd, st.ghost, self.axis, lo, hi, d_band, d_sub], outputs=[fb, fs],
-                      device=self.device)
-            wp.utils.array_scan(fb[:n], sb[:n], inclusive=False)
-            wp.utils.array_scan(fs[:n], ss[:n], inclusive=False)
-            tot = self.buf.scratch("band_tot", wp.int32, 2)
-            wp.launch(flag_total, 1, inputs=[fb, sb, n, 0], outputs=[tot], device=self.device)
-            wp.launch(flag_total, 1, inputs=[fs, ss, n, 1], outputs=[tot], device=self.device)
-            n_b, n_s = (int(v) for v in tot.numpy()[:2])
-            s_idx = self.buf.scratch("band_s_idx", wp.int32, n_s)
-            b_full = self.buf.scratch("band_b_full", wp.int32, n_b)
-            b_sub = self.buf.scratch("band_b_sub", wp.int32, n_b)
-            wp.launch(band_index, n, inputs=[fs, ss, fb, sb], outputs=[s_idx, b_full, b_sub], device=self.device)
-            nr = int(self.recv_counts.sum())
-            hslot = self.buf.scratch("band_hslot", wp.int32, nr)  # each arriving halo's slot in the sub-problem
-            wp.launch(gather, nr, inputs=[ss, self._halo_slot], outputs=[hslot], device=self.device)
-            arrays = {}
-            for k, v in vars(st).items():
-                if isinstance(v, wp.array) and v.shape[0] == st.capacity and k not in NOT_EVALUATED:
-                    a = arrays[k] = self.buf.scratch("band:" + k, v.dtype, n_s)
-                    wp.launch(gather, n_s, inputs=[v, s_idx], outputs=[a], device=self.device)
-        self.band_sum += n_b
-        self.band_sub_sum += n_s
-        self.band_windows += 1
-        return {"n_b": n_b, "n_s": n_s, "flag_s": fs, "scan_s": ss, "b_full": b_full, "b_sub": b_sub,
-                "hslot": hslot, "arrays": arrays}
-
-    def _band_rates(self, band: dict) -> None:
-        """The serial evaluation on the band's sub-problem; its results replace the stale ones."""
-        st = self.state
-        with self.timer("halo_band"):
-            starts = self.buf.scratch("band_starts", wp.int32, self.cells.ncells + 1)
-            wp.launch(band_starts, self.cells.ncells + 1, inputs=[self.cells.starts, band["scan_s"], band["flag_s"],
-                                                                  st.n], outputs=[starts], device=self.device)
-        view = BandState(st, band["n_s"], band["arrays"])
-        saved = self.state, self.cells, self.timer
-        self.state, self.cells, self.timer = view, SimpleNamespace(starts=starts), BandTimer(self.timer)
-        try:
-            Solver.rates(self)
-        finally:
-            self.state, self.cells, self.timer = saved
-        with self.timer("halo_band"):
-            for k in band["arrays"]:
-                wp.launch(scatter_pairs, band["n_b"], inputs=[getattr(view, k), band["b_sub"], band["b_full"]],
-                          outputs=[getattr(st, k)], device=self.device)
-
     def compute_dt(self, t_cap: float = math.inf) -> float:
         """The serial dt with halo accelerations (and viscosities) zeroed, then the MIN over ranks. Every limit
         falls with the maximum it is computed from, so the min of the ranks' dt is the dt of the global maxima,
@@ -622,138 +484,6 @@ class ParallelSolver(Solver):
         if every and self.comm.size > 1 and self.step_count % every == 0:
             self.balance()
         return dt
-
-    # ---------------------------------------------------------------------------------------- migration
-    def migrate(self) -> None:
-        """Drop halos and send every owned particle whose coordinate left the slab to the owner of its new
-        coordinate (any rank, so a particle may jump several slabs); the arrays end compact."""
-        st, R, me = self.state, self.comm.size, self.comm.rank
-        if R == 1:  # no halos, one owner: nothing to drop or send (10 % of a 250 k-particle GPU step)
-            self._expanded = False
-            return
-        fields = tuple(f for f in st.fields if f != "ghost")
-        n = st.n
-        with self._wall("migrate"):
-            stay = self.buf.scratch("stay", wp.int32, n)
-            leave = self.buf.scratch("leave", wp.int32, n)
-            dest = self.buf.scratch("dest", wp.int32, n)
-            n_stay = n_leave = 0
-            if n:
-                sscan = self.buf.scratch("stay_scan", wp.int32, n)
-                lscan = self.buf.scratch("leave_scan", wp.int32, n)
-                wp.launch(classify, n, inputs=[st.posd, st.ghost, self._cuts_dev, len(self.cuts), self.axis, me],
-                          outputs=[stay, leave, dest], device=self.device)
-                wp.utils.array_scan(stay[:n], sscan[:n], inclusive=False)
-                wp.utils.array_scan(leave[:n], lscan[:n], inclusive=False)
-                tot = self.buf.scratch("mig_tot", wp.int32, 2)
-                wp.launch(flag_total, 1, inputs=[stay, sscan, n, 0], outputs=[tot], device=self.device)
-                wp.launch(flag_total, 1, inputs=[leave, lscan, n, 1], outputs=[tot], device=self.device)
-                n_stay, n_leave = (int(v) for v in tot.numpy()[:2])
-            # leavers to the host, grouped by destination
-            counts = np.zeros(R, np.int64)
-            packed: dict[str, np.ndarray] = {}
-            if n_leave:
-                lidx = self.buf.scratch("leave_idx", wp.int32, n_leave)
-                wp.launch(compact_index, n, inputs=[leave, lscan, 0], outputs=[lidx], device=self.device)
-                bd = self.buf.get("m:dest", wp.int32, n_leave)
-                wp.launch(gather, n_leave, inputs=[dest, lidx], outputs=[bd.dev], device=self.device)
-                bd.to_host(n_leave)
-                for f in fields:
-                    arr = getattr(st, f)
-                    b = self.buf.get("m:" + f, arr.dtype, n_leave)
-                    wp.launch(gather, n_leave, inputs=[arr, lidx], outputs=[b.dev], device=self.device)
-                    b.to_host(n_leave)
-                self.buf.sync()
-                d_h = bd.view(n_leave)
-                order = np.argsort(d_h, kind="stable")
-                counts = np.bincount(d_h, minlength=R).astype(np.int64)
-                for f in fields:
-                    packed[f] = np.ascontiguousarray(self.buf.get("m:" + f, getattr(st, f).dtype, n_leave)
-                                                     .view(n_leave)[order])
-            incoming = self.comm.alltoall(counts)
-            n_in = int(incoming.sum())
-            so, ro = np.r_[0, np.cumsum(counts)], np.r_[0, np.cumsum(incoming)]
-            sends, recvs = [], []
-            for t, f in enumerate(fields):
-                rv = self.buf.get("i:" + f, getattr(st, f).dtype, n_in).view(n_in)
-                if n_leave:
-                    sends += [(d, TAG_BASE + t, packed[f][so[d]:so[d + 1]]) for d in range(R) if counts[d]]
-                recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if incoming[s]]
-            reqs = self.comm.post(sends, recvs)
-            # while the migrants travel: compact the stayers on the device
-            t0 = time.perf_counter()
-            if n_stay < n:
-                sidx = self.buf.scratch("stay_idx", wp.int32, n_stay)
-                if n_stay:
-                    wp.launch(compact_index, n, inputs=[stay, sscan, 0], outputs=[sidx], device=self.device)
-                for f in st.fields:
-                    src, dst = getattr(st, f), st.spare[f]
-                    if n_stay:
-                        wp.launch(gather, n_stay, inputs=[src, sidx], outputs=[dst], device=self.device)
-                    setattr(st, f, dst)
-                    st.spare[f] = src
-            if self.buf.cuda:
-                wp.synchronize_device(self.device)
-            t1 = time.perf_counter()
-            self.comm.wait(reqs)
-            self.overlap["migrate_compact_s"] += t1 - t0
-            self.overlap["migrate_wait_s"] += time.perf_counter() - t1
-            st.n = n_stay
-            st.reserve(n_stay + n_in)
-            for f in fields:
-                b = self.buf.get("i:" + f, getattr(st, f).dtype, n_in)
-                b.to_device(n_in)
-                if n_in:
-                    wp.copy(getattr(st, f), b.dev, dest_offset=n_stay, count=n_in)
-            if n_in:
-                st.ghost[n_stay : n_stay + n_in].zero_()
-            st.n = n_stay + n_in
-        self._expanded = False
-
-    # ------------------------------------------------------------------------------------ load balancing
-    def _compute_time(self) -> float:
-        self.timer.resolve()
-        return sum(v for k, v in self.timer.total.items() if k in COMPUTE_PASSES or k.startswith("band_"))
-
-    def balance(self) -> dict:
-        """Move the cuts so the measured load evens out. Load = particle count, or (balance_by = time) the
-        compute time since the last rebalance, spread over the rank's particles as a per-particle cost. A
-        global histogram along the slab axis (bins of dx/2, so lattice columns are not split) gives the cuts;
-        the migration then moves the particles, across as many slabs as needed."""
-        st, R = self.state, self.comm.size
-        with self._wall("balance"):
-            if self._expanded:
-                self.migrate()
-            n = st.n
-            t = self._compute_time()
-            window = t - self._compute_mark
-            self._compute_mark = t
-            by_time = self.cfg.balance_by == "time"
-            load = window if by_time else float(n)
-            loads = self.comm.allgather(load).ravel()
-            counts0 = self.comm.allgather(float(n)).ravel()
-            x = st.posd.numpy()[:n, self.axis] if n else np.zeros(0)
-            lo = float(self.comm.allreduce(x.min() if n else math.inf, "min")[0])
-            hi = float(self.comm.allreduce(x.max() if n else -math.inf, "max")[0])
-            if not hi > lo:
-                hi = lo + self.scene.dx
-            bins = int(np.clip(math.ceil((hi - lo) / (0.5 * self.scene.dx)) + 1, 64, 1 << 18))
-            edges = np.linspace(lo, hi + 1e-9 * max(1.0, abs(hi)), bins + 1)
-            w = (window / n if n else 0.0) if by_time else 1.0
-            hist = np.histogram(x, bins=edges)[0].astype(np.float64) * w
-            hist = self.comm.allreduce(hist, "sum")
-            cuts = decomp.histogram_cuts(edges, hist, R)
-            share = np.diff(np.r_[0.0, np.interp(cuts, edges, np.r_[0.0, np.cumsum(hist)]), hist.sum()])
-            self._set_cuts(cuts)
-            self.migrate()
-            counts1 = self.comm.allgather(float(st.n)).ravel()
-        ev = {"step": self.step_count, "time": self.time, "by": self.cfg.balance_by,
-              "imbalance_before": decomp.imbalance(loads), "imbalance_after": decomp.imbalance(share),
-              "count_imbalance_before": decomp.imbalance(counts0), "count_imbalance_after": decomp.imbalance(counts1),
-              "particles_before": counts0.astype(int).tolist(), "particles_after": counts1.astype(int).tolist(),
-              "cuts": self.cuts.tolist()}
-        self.balance_log.append(ev)
-        return ev
 
     # ------------------------------------------------------------------------------------- global views
     def check_stable(self, final: bool = False) -> dict[str, float]:

@@ -1,0 +1,152 @@
+"""Particle migration between slabs and load balancing (moving the cuts): a mixin of ParallelSolver, which owns
+the state, buffers, communicator and cuts these methods read."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import warp as wp
+
+from scourhpc.kernels.neighbours import gather
+from scourhpc.parallel import decomp
+from scourhpc.parallel.kernels import classify, compact_index, flag_total
+
+TAG_BASE = 100  # MPI tags: TAG_BASE + the field's index
+COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
+
+
+class Migration:
+    """ParallelSolver's migration and rebalance."""
+
+    def migrate(self) -> None:
+        """Drop halos and send every owned particle whose coordinate left the slab to the owner of its new
+        coordinate (any rank, so a particle may jump several slabs); the arrays end compact."""
+        st, R, me = self.state, self.comm.size, self.comm.rank
+        if R == 1:  # no halos, one owner: nothing to drop or send (10 % of a 250 k-particle GPU step)
+            self._expanded = False
+            return
+        fields = tuple(f for f in st.fields if f != "ghost")
+        n = st.n
+        with self._wall("migrate"):
+            stay = self.buf.scratch("stay", wp.int32, n)
+            leave = self.buf.scratch("leave", wp.int32, n)
+            dest = self.buf.scratch("dest", wp.int32, n)
+            n_stay = n_leave = 0
+            if n:
+                sscan = self.buf.scratch("stay_scan", wp.int32, n)
+                lscan = self.buf.scratch("leave_scan", wp.int32, n)
+                wp.launch(classify, n, inputs=[st.posd, st.ghost, self._cuts_dev, len(self.cuts), self.axis, me],
+                          outputs=[stay, leave, dest], device=self.device)
+                wp.utils.array_scan(stay[:n], sscan[:n], inclusive=False)
+                wp.utils.array_scan(leave[:n], lscan[:n], inclusive=False)
+                tot = self.buf.scratch("mig_tot", wp.int32, 2)
+                wp.launch(flag_total, 1, inputs=[stay, sscan, n, 0], outputs=[tot], device=self.device)
+                wp.launch(flag_total, 1, inputs=[leave, lscan, n, 1], outputs=[tot], device=self.device)
+                n_stay, n_leave = (int(v) for v in tot.numpy()[:2])
+            # leavers to the host, grouped by destination
+            counts = np.zeros(R, np.int64)
+            packed: dict[str, np.ndarray] = {}
+            if n_leave:
+                lidx = self.buf.scratch("leave_idx", wp.int32, n_leave)
+                wp.launch(compact_index, n, inputs=[leave, lscan, 0], outputs=[lidx], device=self.device)
+                bd = self.buf.get("m:dest", wp.int32, n_leave)
+                wp.launch(gather, n_leave, inputs=[dest, lidx], outputs=[bd.dev], device=self.device)
+                bd.to_host(n_leave)
+                for f in fields:
+                    arr = getattr(st, f)
+                    b = self.buf.get("m:" + f, arr.dtype, n_leave)
+                    wp.launch(gather, n_leave, inputs=[arr, lidx], outputs=[b.dev], device=self.device)
+                    b.to_host(n_leave)
+                self.buf.sync()
+                d_h = bd.view(n_leave)
+                order = np.argsort(d_h, kind="stable")
+                counts = np.bincount(d_h, minlength=R).astype(np.int64)
+                for f in fields:
+                    packed[f] = np.ascontiguousarray(self.buf.get("m:" + f, getattr(st, f).dtype, n_leave)
+                                                     .view(n_leave)[order])
+            incoming = self.comm.alltoall(counts)
+            n_in = int(incoming.sum())
+            so, ro = np.r_[0, np.cumsum(counts)], np.r_[0, np.cumsum(incoming)]
+            sends, recvs = [], []
+            for t, f in enumerate(fields):
+                rv = self.buf.get("i:" + f, getattr(st, f).dtype, n_in).view(n_in)
+                if n_leave:
+                    sends += [(d, TAG_BASE + t, packed[f][so[d]:so[d + 1]]) for d in range(R) if counts[d]]
+                recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if incoming[s]]
+            reqs = self.comm.post(sends, recvs)
+            # while the migrants travel: compact the stayers on the device
+            t0 = time.perf_counter()
+            if n_stay < n:
+                sidx = self.buf.scratch("stay_idx", wp.int32, n_stay)
+                if n_stay:
+                    wp.launch(compact_index, n, inputs=[stay, sscan, 0], outputs=[sidx], device=self.device)
+                for f in st.fields:
+                    src, dst = getattr(st, f), st.spare[f]
+                    if n_stay:
+                        wp.launch(gather, n_stay, inputs=[src, sidx], outputs=[dst], device=self.device)
+                    setattr(st, f, dst)
+                    st.spare[f] = src
+            if self.buf.cuda:
+                wp.synchronize_device(self.device)
+            t1 = time.perf_counter()
+            self.comm.wait(reqs)
+            self.overlap["migrate_compact_s"] += t1 - t0
+            self.overlap["migrate_wait_s"] += time.perf_counter() - t1
+            st.n = n_stay
+            st.reserve(n_stay + n_in)
+            for f in fields:
+                b = self.buf.get("i:" + f, getattr(st, f).dtype, n_in)
+                b.to_device(n_in)
+                if n_in:
+                    wp.copy(getattr(st, f), b.dev, dest_offset=n_stay, count=n_in)
+            if n_in:
+                st.ghost[n_stay : n_stay + n_in].zero_()
+            st.n = n_stay + n_in
+        self._expanded = False
+
+    # ------------------------------------------------------------------------------------ load balancing
+    def _compute_time(self) -> float:
+        self.timer.resolve()
+        return sum(v for k, v in self.timer.total.items() if k in COMPUTE_PASSES or k.startswith("band_"))
+
+    def balance(self) -> dict:
+        """Move the cuts so the measured load evens out. Load = particle count, or (balance_by = time) the
+        compute time since the last rebalance, spread over the rank's particles as a per-particle cost. A
+        global histogram along the slab axis (bins of dx/2, so lattice columns are not split) gives the cuts;
+        the migration then moves the particles, across as many slabs as needed."""
+        st, R = self.state, self.comm.size
+        with self._wall("balance"):
+            if self._expanded:
+                self.migrate()
+            n = st.n
+            t = self._compute_time()
+            window = t - self._compute_mark
+            self._compute_mark = t
+            by_time = self.cfg.balance_by == "time"
+            load = window if by_time else float(n)
+            loads = self.comm.allgather(load).ravel()
+            counts0 = self.comm.allgather(float(n)).ravel()
+            x = st.posd.numpy()[:n, self.axis] if n else np.zeros(0)
+            lo = float(self.comm.allreduce(x.min() if n else math.inf, "min")[0])
+            hi = float(self.comm.allreduce(x.max() if n else -math.inf, "max")[0])
+            if not hi > lo:
+                hi = lo + self.scene.dx
+            bins = int(np.clip(math.ceil((hi - lo) / (0.5 * self.scene.dx)) + 1, 64, 1 << 18))
+            edges = np.linspace(lo, hi + 1e-9 * max(1.0, abs(hi)), bins + 1)
+            w = (window / n if n else 0.0) if by_time else 1.0
+            hist = np.histogram(x, bins=edges)[0].astype(np.float64) * w
+            hist = self.comm.allreduce(hist, "sum")
+            cuts = decomp.histogram_cuts(edges, hist, R)
+            share = np.diff(np.r_[0.0, np.interp(cuts, edges, np.r_[0.0, np.cumsum(hist)]), hist.sum()])
+            self._set_cuts(cuts)
+            self.migrate()
+            counts1 = self.comm.allgather(float(st.n)).ravel()
+        ev = {"step": self.step_count, "time": self.time, "by": self.cfg.balance_by,
+              "imbalance_before": decomp.imbalance(loads), "imbalance_after": decomp.imbalance(share),
+              "count_imbalance_before": decomp.imbalance(counts0), "count_imbalance_after": decomp.imbalance(counts1),
+              "particles_before": counts0.astype(int).tolist(), "particles_after": counts1.astype(int).tolist(),
+              "cuts": self.cuts.tolist()}
+        self.balance_log.append(ev)
+        return ev

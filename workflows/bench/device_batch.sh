@@ -34,7 +34,7 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
   [ ${#resume[@]} -eq 0 ] && [ -f ".device/resume/$1_dx$2.h5" ] && resume=(--resume ".device/resume/$1_dx$2.h5")
   local dir=$root/seg$k
   echo "== $scene seg$k $mode resume=${resume[*]:-none} ($(date +%T))" | tee -a "$OUT/log.txt"
-  SCOURHPC_DEVICE_STEPS=$mode timeout "$secs" python3 -m scourhpc run "$scene" --device cuda:0 --no-progress \
+  SCOURHPC_DEVICE_STEPS=$mode timeout "$secs" python3 -m scourhpc run "$scene" --device "${BATCH_DEVICE:-cuda:0}" --no-progress \
     --set scene.dx="$dx" --set scene.end_time="$end" --set output.snapshot_interval=0.02 \
     --out "$dir" "${resume[@]}" > "$dir.log" 2>&1
   echo "rc=$?" >> "$dir.log"
@@ -46,6 +46,14 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
     cp "$d"/*.nc "$d"/*.json "$d.log" "/tmp/pack/$scene/${d##*/}/" 2>/dev/null
   done
   pack "$scene" "/tmp/pack/$scene"
+  # a small run (the collapse: 6 k particles) also brings every snapshot back, for the deposit's history
+  rm -rf "/tmp/pack/${scene}_snaps" && mkdir -p "/tmp/pack/${scene}_snaps"
+  for d in "$root"/seg*/; do
+    d=${d%/}
+    mkdir -p "/tmp/pack/${scene}_snaps/${d##*/}" && cp "$d"/particles/snap_*.h5 "/tmp/pack/${scene}_snaps/${d##*/}/" 2>/dev/null
+  done
+  pack "${scene}_snaps" "/tmp/pack/${scene}_snaps"
+  [ "$(stat -c %s "$OUT/${scene}_snaps.tgz")" -lt 15000000 ] || rm -f "$OUT/${scene}_snaps.tgz"
   # the newest snapshot travels apart, gzipped in parts of < 16 MiB (the device returns no larger file):
   # cat ${scene}_dx${dx}.h5.gz.* | gunzip > .device/resume/${scene}_dx${dx}.h5 resumes it on a fresh machine
   local snap

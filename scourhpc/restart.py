@@ -24,6 +24,13 @@ def particles_from_snapshot(path: str | Path, scene: Scene) -> tuple[Particles, 
     fields, attrs = read_snapshot(p)
     if fields["position"].shape[1] != scene.dim:
         raise SceneError(f"--resume {path}: the snapshot is {fields['position'].shape[1]}-D, the scene {scene.dim}-D")
+    # particle masses, h and the wall layers follow dx: a snapshot continues only the resolution it was written at
+    for key, want in (("dx", scene.dx), ("h", scene.h)):
+        got = attrs.get(key)
+        if got is not None and not np.isclose(float(got), want, rtol=1e-9, atol=0.0):
+            fix = f"--set scene.dx={float(got):g}" if key == "dx" else "the snapshot's scene.h_over_dx"
+            raise SceneError(f"--resume {path}: the snapshot was written at {key} = {float(got):g} m, the scene has "
+                             f"{key} = {want:g} m; resume with {fix}, or start a new run without --resume")
     names = [str(n) for n in attrs["phase_names"]]
     phase = fields["phase"].astype(np.int32)
     # map snapshot phase ids onto this scene's table (walls are always last)

@@ -60,6 +60,21 @@ def test_run_writes_contract_run_directory(tmp_path, shared):
     assert abs(info2["simulated_time"] - 0.015) < 1e-9 and info2["steps"] < info["steps"]
 
 
+def test_resume_at_another_resolution_is_refused(tmp_path):
+    """A snapshot continues only the dx (and h) it was written at: masses and h follow dx, so resuming a dx = 0.002
+    heap with --set scene.dx=0.01 used to run silently on the wrong masses. Exit 2 and the fix named."""
+    out = tmp_path / "run"
+    assert _cli("run", "dambreak2d", "--device", "cpu", "--out", str(out), "--end-time", "0.001",
+                "--no-progress").returncode == 0
+    r = _cli("run", "dambreak2d", "--device", "cpu", "--out", str(tmp_path / "r2"), "--end-time", "0.002",
+             "--no-progress", "--resume", str(out), "--set", "scene.dx=0.004")
+    assert r.returncode == 2, r.stderr
+    assert "dx = 0.0028575" in r.stderr and "--set scene.dx=0.0028575" in r.stderr and "Traceback" not in r.stderr
+    r = _cli("run", "dambreak2d", "--device", "cpu", "--out", str(tmp_path / "r3"), "--end-time", "0.002",
+             "--no-progress", "--resume", str(out), "--set", "scene.h_over_dx=1.3")
+    assert r.returncode == 2 and "h_over_dx" in r.stderr, r.stderr
+
+
 def test_same_short_run_is_reproducible(tmp_path):
     """Two identical CPU runs: same particle count, same mass, bit-identical positions."""
     from scourhpc.io import latest_snapshot, read_snapshot

@@ -2,7 +2,7 @@
 # One lent-GPU measurement batch (run from the repo root on the device machine, PYTHONPATH set, $OUT given).
 #   bash workflows/bench/device_batch.sh A [ITEM]  device-step modes, dambreak3d laminar timings, H1-H4 gauges to 2 s
 #   bash workflows/bench/device_batch.sh erodible MODE [SECONDS] [DX]  erodible_dambreak2d to 1 s, dx 0.002 (resumable)
-#   bash workflows/bench/device_batch.sh collapse MODE [SECONDS]   sediment_collapse2d dx=0.002 to 1.0 s (resumable)
+#   bash workflows/bench/device_batch.sh collapse MODE [SECONDS] [END]  sediment_collapse2d dx=0.002 to END (1.0 s; resumable)
 # Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
 # what finished (the device returns at most 8 files). Long runs live under /tmp/runs and resume on the next call;
 # each call also sends back the newest snapshot (<scene>_dx<dx>.h5.gz.*), which a fresh machine resumes from when
@@ -71,6 +71,6 @@ case "${1:-A}" in
       --gauges-to 2.0 --out /tmp/res/gauges3d
     ;;
   erodible) long_run erodible_dambreak2d "${4:-0.002}" 1.0 "${2:-graph}" "${3:-540}" ;;
-  collapse) long_run sediment_collapse2d 0.002 1.0 "${2:-graph}" "${3:-540}" ;;
+  collapse) long_run sediment_collapse2d 0.002 "${4:-1.0}" "${2:-graph}" "${3:-540}" ;;
 esac
 echo "done $(date +%T)" >> "$OUT/log.txt"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One lent-GPU measurement batch (run from the repo root on the device machine, PYTHONPATH set, $OUT given).
 #   bash workflows/bench/device_batch.sh A [ITEM]  device-step modes, dambreak3d laminar timings, H1-H4 gauges to 2 s
-#   bash workflows/bench/device_batch.sh erodible MODE [SECONDS] [DX]  erodible_dambreak2d to 1 s, dx 0.002 (resumable)
+#   bash workflows/bench/device_batch.sh erodible MODE [SECONDS] [DX] [END]  erodible_dambreak2d to END (1 s), dx 0.002 (resumable)
 #   bash workflows/bench/device_batch.sh collapse MODE [SECONDS] [END]  sediment_collapse2d dx=0.002 to END (1.0 s; resumable)
 # Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
 # what finished (the device returns at most 8 files). Long runs live under /tmp/runs and resume on the next call;
@@ -9,20 +9,21 @@
 # it is carried as .device/resume/<scene>_dx<dx>.h5 (the run then spans leases and sessions).
 set -u
 OUT=${OUT:?}
+T=${BATCH_TMP:-/tmp}  # runs, packing and item results live under $T (tests/test_device_batch.py: a tmp dir)
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$OUT/gpu.txt" 2>&1
 pack() { tar czf "$OUT/$1.tgz" -C "$2" . 2>/dev/null; }
 ONLY=${2:-}  # A [ITEM]: run only that item of A
 item() {  # name seconds command...
   local name=$1 secs=$2; shift 2
   [ -n "$ONLY" ] && [ "$ONLY" != "$name" ] && return
-  mkdir -p "/tmp/res/$name"
+  mkdir -p "$T/res/$name"
   echo "== $name ($(date +%T))" | tee -a "$OUT/log.txt"
-  timeout "$secs" "$@" > "/tmp/res/$name/stdout.txt" 2>&1; echo "rc=$?" >> "/tmp/res/$name/stdout.txt"
-  tail -25 "/tmp/res/$name/stdout.txt" >> "$OUT/log.txt"
-  pack "$name" "/tmp/res/$name"
+  timeout "$secs" "$@" > "$T/res/$name/stdout.txt" 2>&1; echo "rc=$?" >> "$T/res/$name/stdout.txt"
+  tail -25 "$T/res/$name/stdout.txt" >> "$OUT/log.txt"
+  pack "$name" "$T/res/$name"
 }
 long_run() {  # scene dx end mode seconds: each call is a new segment that resumes from the last one's snapshot
-  local scene=$1 dx=$2 end=$3 mode=$4 secs=$5 root=/tmp/runs/$1_dx$2
+  local scene=$1 dx=$2 end=$3 mode=$4 secs=$5 root=$T/runs/$1_dx$2
   mkdir -p "$root"
   local k prev resume=()
   k=$(ls -d "$root"/seg*/ 2>/dev/null | wc -l)
@@ -31,28 +32,29 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
     ls "$prev"/particles/snap_*.h5 >/dev/null 2>&1 && { resume=(--resume "$prev"); break; }
   done
   # a fresh machine continues from the snapshot an earlier lease sent back (carry .device/resume)
-  [ ${#resume[@]} -eq 0 ] && [ -f ".device/resume/$1_dx$2.h5" ] && resume=(--resume ".device/resume/$1_dx$2.h5")
+  local carried=${BATCH_RESUME:-.device/resume}/$1_dx$2.h5
+  [ ${#resume[@]} -eq 0 ] && [ -f "$carried" ] && resume=(--resume "$carried")
   local dir=$root/seg$k
   echo "== $scene seg$k $mode resume=${resume[*]:-none} ($(date +%T))" | tee -a "$OUT/log.txt"
   SCOURHPC_DEVICE_STEPS=$mode timeout "$secs" python3 -m scourhpc run "$scene" --device "${BATCH_DEVICE:-cuda:0}" --no-progress \
-    --set scene.dx="$dx" --set scene.end_time="$end" --set output.snapshot_interval=0.02 \
+    --set scene.dx="$dx" --end-time "$end" --set output.snapshot_interval=0.02 \
     --out "$dir" "${resume[@]}" > "$dir.log" 2>&1
   echo "rc=$?" >> "$dir.log"
   tail -30 "$dir.log" >> "$OUT/log.txt"
-  rm -rf "/tmp/pack/$scene" && mkdir -p "/tmp/pack/$scene"
+  rm -rf "$T/pack/$scene" && mkdir -p "$T/pack/$scene"
   for d in "$root"/seg*; do
     [ -d "$d" ] || continue
-    mkdir -p "/tmp/pack/$scene/${d##*/}"
-    cp "$d"/*.nc "$d"/*.json "$d.log" "/tmp/pack/$scene/${d##*/}/" 2>/dev/null
+    mkdir -p "$T/pack/$scene/${d##*/}"
+    cp "$d"/*.nc "$d"/*.json "$d.log" "$T/pack/$scene/${d##*/}/" 2>/dev/null
   done
-  pack "$scene" "/tmp/pack/$scene"
+  pack "$scene" "$T/pack/$scene"
   # a small run (the collapse: 6 k particles) also brings every snapshot back, for the deposit's history
-  rm -rf "/tmp/pack/${scene}_snaps" && mkdir -p "/tmp/pack/${scene}_snaps"
+  rm -rf "$T/pack/${scene}_snaps" && mkdir -p "$T/pack/${scene}_snaps"
   for d in "$root"/seg*/; do
     d=${d%/}
-    mkdir -p "/tmp/pack/${scene}_snaps/${d##*/}" && cp "$d"/particles/snap_*.h5 "/tmp/pack/${scene}_snaps/${d##*/}/" 2>/dev/null
+    mkdir -p "$T/pack/${scene}_snaps/${d##*/}" && cp "$d"/particles/snap_*.h5 "$T/pack/${scene}_snaps/${d##*/}/" 2>/dev/null
   done
-  pack "${scene}_snaps" "/tmp/pack/${scene}_snaps"
+  pack "${scene}_snaps" "$T/pack/${scene}_snaps"
   [ "$(stat -c %s "$OUT/${scene}_snaps.tgz")" -lt 15000000 ] || rm -f "$OUT/${scene}_snaps.tgz"
   # the newest snapshot travels apart, gzipped in parts of < 16 MiB (the device returns no larger file):
   # cat ${scene}_dx${dx}.h5.gz.* | gunzip > .device/resume/${scene}_dx${dx}.h5 resumes it on a fresh machine
@@ -64,13 +66,13 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
 case "${1:-A}" in
   A)
     item device_steps 180 python3 workflows/bench/device_steps.py \
-      --cases collapse:0.002:0.003 erodible:0.005:0.003 --modes off plain graph --out /tmp/res/device_steps
+      --cases collapse:0.002:0.003 erodible:0.005:0.003 --modes off plain graph --out $T/res/device_steps
     item laminar3d 110 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 0.006 --settings laminar --steps 20 \
-      --out /tmp/res/laminar3d
+      --out $T/res/laminar3d
     item gauges3d 200 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 --settings artificial --steps 5 \
-      --gauges-to 2.0 --out /tmp/res/gauges3d
+      --gauges-to 2.0 --out $T/res/gauges3d
     ;;
-  erodible) long_run erodible_dambreak2d "${4:-0.002}" 1.0 "${2:-graph}" "${3:-540}" ;;
+  erodible) long_run erodible_dambreak2d "${4:-0.002}" "${5:-1.0}" "${2:-graph}" "${3:-540}" ;;
   collapse) long_run sediment_collapse2d 0.002 "${4:-1.0}" "${2:-graph}" "${3:-540}" ;;
 esac
 echo "done $(date +%T)" >> "$OUT/log.txt"

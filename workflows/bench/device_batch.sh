@@ -4,9 +4,10 @@
 #   bash workflows/bench/device_batch.sh erodible MODE [SECONDS] [DX] [END]  erodible_dambreak2d to END (1 s), dx 0.002 (resumable)
 #   bash workflows/bench/device_batch.sh collapse MODE [SECONDS] [END]  sediment_collapse2d dx=0.002 to END (1.0 s; resumable)
 # Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
-# what finished (the device returns at most 8 files). Long runs live under /tmp/runs and resume on the next call;
-# each call also sends back the newest snapshot (<scene>_dx<dx>.h5.gz.*), which a fresh machine resumes from when
-# it is carried as .device/resume/<scene>_dx<dx>.h5 (the run then spans leases and sessions).
+# what finished (the device returns at most 8 files). Long runs live under $BATCH_TMP/runs (/tmp/runs) and resume
+# on the next call; each call also sends back the newest snapshot (<scene>_dx<dx>.h5.gz.*), which a fresh machine
+# resumes from when it is carried as .device/resume/<scene>_dx<dx>.h5 ($BATCH_RESUME; the run then spans leases
+# and sessions). BATCH_DEVICE=cpu runs it here (tests/test_device_batch.py).
 set -u
 OUT=${OUT:?}
 T=${BATCH_TMP:-/tmp}  # runs, packing and item results live under $T (tests/test_device_batch.py: a tmp dir)
@@ -41,21 +42,23 @@ long_run() {  # scene dx end mode seconds: each call is a new segment that resum
     --out "$dir" "${resume[@]}" > "$dir.log" 2>&1
   echo "rc=$?" >> "$dir.log"
   tail -30 "$dir.log" >> "$OUT/log.txt"
-  rm -rf "$T/pack/$scene" && mkdir -p "$T/pack/$scene"
-  for d in "$root"/seg*; do
-    [ -d "$d" ] || continue
-    mkdir -p "$T/pack/$scene/${d##*/}"
-    cp "$d"/*.nc "$d"/*.json "$d.log" "$T/pack/$scene/${d##*/}/" 2>/dev/null
-  done
-  pack "$scene" "$T/pack/$scene"
-  # a small run (the collapse: 6 k particles) also brings every snapshot back, for the deposit's history
-  rm -rf "$T/pack/${scene}_snaps" && mkdir -p "$T/pack/${scene}_snaps"
+  # every segment's files; a small run (the collapse: 6 k particles, < 40 MB of snapshots) also brings its
+  # snapshots back, for the deposit's history (at 330 k particles they are GBs: copying them would cost minutes)
+  local snaps=""
+  [ "$(du -scm "$root"/seg*/particles 2>/dev/null | tail -1 | cut -f1)" -lt 40 ] && snaps=1
+  rm -rf "$T/pack/$scene" "$T/pack/${scene}_snaps" && mkdir -p "$T/pack/$scene" "$T/pack/${scene}_snaps"
   for d in "$root"/seg*/; do
     d=${d%/}
-    mkdir -p "$T/pack/${scene}_snaps/${d##*/}" && cp "$d"/particles/snap_*.h5 "$T/pack/${scene}_snaps/${d##*/}/" 2>/dev/null
+    mkdir -p "$T/pack/$scene/${d##*/}"
+    cp "$d"/*.nc "$d"/*.json "$d.log" "$T/pack/$scene/${d##*/}/" 2>/dev/null
+    [ -n "$snaps" ] && mkdir -p "$T/pack/${scene}_snaps/${d##*/}" \
+      && cp "$d"/particles/snap_*.h5 "$T/pack/${scene}_snaps/${d##*/}/" 2>/dev/null
   done
-  pack "${scene}_snaps" "$T/pack/${scene}_snaps"
-  [ "$(stat -c %s "$OUT/${scene}_snaps.tgz")" -lt 15000000 ] || rm -f "$OUT/${scene}_snaps.tgz"
+  pack "$scene" "$T/pack/$scene"
+  if [ -n "$snaps" ]; then
+    pack "${scene}_snaps" "$T/pack/${scene}_snaps"
+    [ "$(stat -c %s "$OUT/${scene}_snaps.tgz")" -lt 15000000 ] || rm -f "$OUT/${scene}_snaps.tgz"
+  fi
   # the newest snapshot travels apart, gzipped in parts of < 16 MiB (the device returns no larger file):
   # cat ${scene}_dx${dx}.h5.gz.* | gunzip > .device/resume/${scene}_dx${dx}.h5 resumes it on a fresh machine
   local snap

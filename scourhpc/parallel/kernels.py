@@ -113,6 +113,20 @@ def flag_total(flag: wp.array(dtype=wp.int32), scan: wp.array(dtype=wp.int32), n
     out[k] = scan[n - 1] + flag[n - 1]
 
 
+def scan_flags(buf, names: tuple[str, str], flags: tuple[wp.array, wp.array], n: int,
+               device) -> tuple[wp.array, wp.array, int, int]:
+    """Exclusive scans of two 0/1 flag arrays of length n > 0 (into the scratch buffers `names` of `buf`) and
+    their totals, read back in one copy: the compaction indices and sizes of a two-way selection."""
+    sa, sb = buf.scratch(names[0], wp.int32, n), buf.scratch(names[1], wp.int32, n)
+    wp.utils.array_scan(flags[0][:n], sa[:n], inclusive=False)
+    wp.utils.array_scan(flags[1][:n], sb[:n], inclusive=False)
+    tot = buf.scratch(names[0] + ":tot", wp.int32, 2)
+    wp.launch(flag_total, 1, inputs=[flags[0], sa, n, 0], outputs=[tot], device=device)
+    wp.launch(flag_total, 1, inputs=[flags[1], sb, n, 1], outputs=[tot], device=device)
+    na, nb = (int(v) for v in tot.numpy()[:2])
+    return sa, sb, na, nb
+
+
 @wp.kernel
 def scatter(src: wp.array(dtype=Any), idx: wp.array(dtype=wp.int32), dst: wp.array(dtype=Any)):
     k = wp.tid()

@@ -11,7 +11,7 @@ import warp as wp
 
 from scourhpc.kernels.neighbours import gather
 from scourhpc.parallel import decomp
-from scourhpc.parallel.kernels import classify, compact_index, flag_total
+from scourhpc.parallel.kernels import classify, compact_index, scan_flags
 
 TAG_BASE = 100  # MPI tags: TAG_BASE + the field's index
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
@@ -35,16 +35,10 @@ class Migration:
             dest = self.buf.scratch("dest", wp.int32, n)
             n_stay = n_leave = 0
             if n:
-                sscan = self.buf.scratch("stay_scan", wp.int32, n)
-                lscan = self.buf.scratch("leave_scan", wp.int32, n)
                 wp.launch(classify, n, inputs=[st.posd, st.ghost, self._cuts_dev, len(self.cuts), self.axis, me],
                           outputs=[stay, leave, dest], device=self.device)
-                wp.utils.array_scan(stay[:n], sscan[:n], inclusive=False)
-                wp.utils.array_scan(leave[:n], lscan[:n], inclusive=False)
-                tot = self.buf.scratch("mig_tot", wp.int32, 2)
-                wp.launch(flag_total, 1, inputs=[stay, sscan, n, 0], outputs=[tot], device=self.device)
-                wp.launch(flag_total, 1, inputs=[leave, lscan, n, 1], outputs=[tot], device=self.device)
-                n_stay, n_leave = (int(v) for v in tot.numpy()[:2])
+                sscan, lscan, n_stay, n_leave = scan_flags(self.buf, ("stay_scan", "leave_scan"), (stay, leave), n,
+                                                           self.device)
             # leavers to the host, grouped by destination
             counts = np.zeros(R, np.int64)
             packed: dict[str, np.ndarray] = {}

@@ -17,8 +17,8 @@ from scourhpc.parallel.kernels import (
     band_flags,
     band_index,
     band_starts,
-    flag_total,
     mirror_reach,
+    scan_flags,
     scatter,
     scatter_pairs,
 )
@@ -113,15 +113,9 @@ class OverlapBand:
             d_band, d_sub = self._band_widths()
             lo, hi = decomp.slab_extent(self.cuts, self.comm.rank, self.period, self.extent[0])
             fb, fs = self.buf.scratch("band_fb", wp.int32, n), self.buf.scratch("band_fs", wp.int32, n)
-            sb, ss = self.buf.scratch("band_sb", wp.int32, n), self.buf.scratch("band_ss", wp.int32, n)
             wp.launch(band_flags, n, inputs=[st.posd, st.ghost, self.axis, lo, hi, d_band, d_sub], outputs=[fb, fs],
                       device=self.device)
-            wp.utils.array_scan(fb[:n], sb[:n], inclusive=False)
-            wp.utils.array_scan(fs[:n], ss[:n], inclusive=False)
-            tot = self.buf.scratch("band_tot", wp.int32, 2)
-            wp.launch(flag_total, 1, inputs=[fb, sb, n, 0], outputs=[tot], device=self.device)
-            wp.launch(flag_total, 1, inputs=[fs, ss, n, 1], outputs=[tot], device=self.device)
-            n_b, n_s = (int(v) for v in tot.numpy()[:2])
+            sb, ss, n_b, n_s = scan_flags(self.buf, ("band_sb", "band_ss"), (fb, fs), n, self.device)
             s_idx = self.buf.scratch("band_s_idx", wp.int32, n_s)
             b_full = self.buf.scratch("band_b_full", wp.int32, n_b)
             b_sub = self.buf.scratch("band_b_sub", wp.int32, n_b)

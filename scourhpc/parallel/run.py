@@ -20,6 +20,7 @@ from scourhpc.scene import Scene, SceneError
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE = 0, 1, 2, 3
 ACK_TIMEOUT_S = 10.0
 ABORT_WAIT_S = 20.0
+STDIO_DRAIN_S = 0.5  # mpiexec forwards a rank's last stderr lines only if the abort does not overtake them
 
 
 def _err(msg: str) -> None:
@@ -88,6 +89,8 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path) -> int:
         comm.notify_failure(msg)
         if comm.rank != 0:
             comm.wait_ack(ACK_TIMEOUT_S)
+        sys.stderr.flush()
+        time.sleep(STDIO_DRAIN_S)
         comm.abort(EXIT_FAIL)
         return EXIT_FAIL
     if info["status"] == "unstable":

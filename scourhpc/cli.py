@@ -114,7 +114,7 @@ def summary(scene) -> list[str]:
     g = math.sqrt(sum(x * x for x in scene.gravity))
     lim = {"force": scene.courant * math.sqrt(scene.h / g) if g > 0 else math.inf,
            "sound": scene.courant * scene.h / float(table.c0.max())}
-    nu = (table.mu / table.rho0)[table.kind < 2].max() if plan.laminar else 0.0
+    nu = table.viscous_bound()[table.kind < 2].max() if plan.laminar else 0.0
     if nu > 0:
         lim["viscous"] = scene.viscous_number * scene.h**2 / nu
     crit = min(lim, key=lim.get)

@@ -40,6 +40,7 @@ class Model:
         sim.gravity = wp.vec3(*g)
         sim.cs_delta2 = (ph.les_cs * scene.dx) ** 2
         sim.hold_len = 0.5 * h
+        sim.face = scene.dx ** (scene.dim - 1)  # a particle's face to the flow (effects/interface_traction.py)
         sim.p_back = ph.background_pressure
         diag = math.dist(scene.domain_min, scene.domain_max)
         sim.anchor_reach = 2.0 * diag  # longer than any path through a connected bed (effects/plug_anchor.py)
@@ -58,6 +59,7 @@ class Model:
             r.hbp_m, r.hbp_n = t.hbp_m[k], t.hbp_n[k]
             r.b_pore, r.gamma_pore, r.darcy, r.c_threshold = t.b_pore[k], t.gamma_pore[k], t.darcy[k], t.c_threshold[k]
             r.mu_liquid, r.les = t.mu_liquid[k], t.les[k]
+            r.mu_max, r.porosity = t.mu_max[k], t.porosity[k]
             r.skel_floor = float(t.sed[k] > 0.5 and self.plan.yield_dp)
             r.b_floor = t.b_pore[k] if self.plan.pore_pressure else 0.0
             rows.append(r)
@@ -66,7 +68,7 @@ class Model:
         self.jtab = wp.array(jt, dtype=wp.vec4, device=device)
         # time-step limits of eq. 3.9 that do not depend on the flow
         self.c_max = float(np.max(t.c0))
-        nu = t.mu / t.rho0 if self.plan.laminar else np.zeros(t.n)
+        nu = t.viscous_bound() if self.plan.laminar else np.zeros(t.n)
         self.nu_max = float(np.max(nu[t.kind < 2])) if np.any(t.kind < 2) else 0.0
 
     def dt_limits(self, f_max: float, nu_max: float | None = None) -> dict[str, float]:
@@ -160,6 +162,9 @@ class State:
         self.nu_dt = mk(float) if lam else one(float)
         self.uvisc = mk(wp.vec3) if lam else one(wp.vec3)
         self.mu_eff = mk(float) if lam else one(float)
+        # the other phase's traction on each sediment particle, from the rates pass, read by the next yield
+        # decision (effects/interface_traction.py); in the order of acc, so it does not travel with the particles
+        self.tau_if = mk(float) if self.model.plan.interface_traction else one(float)
         # yielded flag (1 = moves); double-buffered: the stress pass reads neighbours' old flags (eq. 3.40)
         self.yielded = wp.full(cap, 1.0, dtype=float, device=d)
         self.yield_next = wp.full(cap, 1.0, dtype=float, device=d)

@@ -56,10 +56,19 @@ class PhaseTable:
     c_threshold: np.ndarray = None  # eq. 3.42 validity limit
     mu_liquid: np.ndarray = None  # the liquid viscosity that Vand's law multiplies (eq. 3.41)
     les: np.ndarray = None  # 1 for liquid rows (LES applies to the liquid, section 3.3.1)
+    mu_max: np.ndarray = None  # cap of the sediment's apparent viscosity (effects/rheology.py); 1e30 = none
+    porosity: np.ndarray = None  # n_r of sediment rows: the solids fraction of eq. 3.40 (effects/suspension.py)
 
     @property
     def n(self) -> int:
         return len(self.names)
+
+    def viscous_bound(self) -> np.ndarray:
+        """Per row, the kinematic viscosity that bounds the viscous limit of eq. 3.9 before the flow is known:
+        mu / rho0, or for sediment with a cap mu_max / rho0 (the apparent viscosity of eq. 3.35 never exceeds it;
+        without a cap it is unbounded at rest, and the stress pass measures it)."""
+        capped = (self.sed > 0.5) & (self.mu_max < 1.0e30)
+        return np.where(capped, np.maximum(self.mu, self.mu_max), self.mu) / self.rho0
 
     def pressure(self, rho: np.ndarray, phase: np.ndarray) -> np.ndarray:
         return eos.tait_pressure_np(rho, self.rho0[phase], self.B[phase], self.gamma[phase])
@@ -90,6 +99,7 @@ def build_table(scene: Scene) -> PhaseTable:
     t.sed, t.alpha_dp, t.kappa_dp, t.hbp_m, t.hbp_n = z(), z(), z(), z(), np.ones(n)
     t.b_pore, t.gamma_pore, t.darcy, t.c_threshold, t.mu_liquid = z(), np.full(n, 7.0), z(), np.full(n, 0.3), z()
     t.les = (t.kind == 0).astype(np.float64)
+    t.mu_max, t.porosity = np.full(n, 1.0e30), z()
     liquid = next((p for p in scene.phases if p.kind == "liquid"), None)
     g = float(np.sqrt(sum(x * x for x in scene.gravity)))
     for p in scene.phases:
@@ -103,6 +113,9 @@ def build_table(scene: Scene) -> PhaseTable:
             fit = dp_alpha_kappa_plane_strain if p.yield_fit == "plane_strain" else dp_alpha_kappa
             t.alpha_dp[k], t.kappa_dp[k] = fit(p.friction_angle, p.cohesion)
         t.hbp_m[k], t.hbp_n[k] = p.hbp_m, p.hbp_n
+        if p.max_viscosity is not None:
+            t.mu_max[k] = p.max_viscosity
+        t.porosity[k] = p.porosity
         t.c_threshold[k] = check_vand_threshold(p.suspension_threshold)
         if liquid is not None:
             w = liquid.index

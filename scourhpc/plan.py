@@ -37,6 +37,12 @@ class Plan:
     def needs_stress_pass(self) -> bool:
         return self.laminar
 
+    @property
+    def interface_traction(self) -> bool:
+        """The flow's traction yields the bed's surface (effects/interface_traction.py): where the interface pairs
+        carry the shear between phases and the sediment has a yield criterion."""
+        return self.interface_viscosity and self.yield_dp
+
 
 @dataclass
 class Effect:
@@ -108,6 +114,10 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
             "implied by the mobile phases " + ", ".join(p.name for p in scene.phases) + " in the stress form"
         effects.append(Effect("interface_viscosity", "interface_viscosity", f"{why}: harmonic-mean viscosity "
                               "across phase interfaces (continuous shear stress; eq. 3.5 within each phase)", {}))
+    if ph.interface_viscosity and sf.get("yield"):
+        effects.append(Effect("interface_traction", "interface_traction", "implied by interface_viscosity with the "
+                              "yield criterion: the other phase's traction on a surface particle against tau_y "
+                              "(eq. 3.21)", {}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
     plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),

@@ -36,6 +36,7 @@ class Phase:
     friction_angle: float = 0.0  # phi [deg]
     hbp_m: float = 100.0  # Papanastasiou exponential growth m [s]
     hbp_n: float = 1.0  # power-law index n
+    max_viscosity: float | None = None  # mu_max [Pa s]: cap of the HBP apparent viscosity (None: uncapped)
     porosity: float = 0.4  # n_r
     permeability: float = 0.0  # k [m/s] hydraulic conductivity (eq. 3.37); 0 = from d50
     d50: float = 0.0  # median grain size [m], for the permeability correlation
@@ -378,6 +379,10 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
             ph.yield_fit = t.get("yield_fit", str, "compression", choices=("compression", "plane_strain"))
             ph.hbp_m = t.positive("hbp_m", 100.0)
             ph.hbp_n = t.positive("hbp_n", 1.0)
+            ph.max_viscosity = t.get("max_viscosity", float, None)
+            if ph.max_viscosity is not None and not ph.max_viscosity > 0.0:
+                raise SceneError(f"phases.{pname}.max_viscosity = {ph.max_viscosity}: the cap of the apparent "
+                                 "viscosity must be > 0 Pa s (or remove the key for no cap)")
             ph.porosity = t.get("porosity", float, 0.4)
             if not 0.0 < ph.porosity < 1.0:
                 raise SceneError(f"phases.{pname}.porosity = {ph.porosity}: must lie in (0, 1)")

@@ -135,12 +135,12 @@ class Solver:
                                                         m.rows,
                                                         m.jtab, st.yielded],
                           outputs=[st.tau_a, st.tau_b, st.nu_dt, st.yield_next, st.conc, st.mu_eff, st.acc,
-                                   int(self._decide_yield)], device=self.device)
+                                   st.tau_if, int(self._decide_yield)], device=self.device)
             st.yielded, st.yield_next = st.yield_next, st.yielded
         with self.timer("rates"):
             wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
                                                    m.jtab, st.tau_a, st.tau_b, st.yielded, st.uvisc, st.mu_eff],
-                      outputs=[st.acc, st.drho], device=self.device)
+                      outputs=[st.acc, st.drho, st.tau_if], device=self.device)
             if m.passes.plug_velocity is not None:
                 wp.launch(m.passes.plug_anchor, st.n, inputs=[st.pos, st.phase, c.starts, m.grid, m.sim, m.rows,
                                                              st.yielded, st.anchor], outputs=[st.anchor_next],

@@ -12,6 +12,16 @@ for x = m s < 0.25 to avoid float32 cancellation. The power-law part diverges fo
 only there, II_D is floored at II_D_MIN = 1e-12 s^-2 (s = 1e-6 s^-1), which caps mu_eff at
 mu (4e-12)^((n-1)/2) (e.g. 707 mu for n = 0.5). For n >= 1 the term is exact (0 or 2 mu at II_D = 0).
 At rest mu_eff = |tau_y| m / 2 + ...: large m stiffens the viscous time-step limit h^2 / nu of eq. 3.9.
+
+The maximum apparent viscosity mu_max (phases.<name>.max_viscosity; not in the paper). mu in eq. 3.35 is the
+consistency of the *flowing* granular layer; the un-yielded soil is its rigid limit, which the paper reaches with
+mu = 5000 Pa s (taken from Ulrich et al. 2013). That value makes every yielded particle rigid too (nu ~ 3 m^2/s
+diffuses momentum over sqrt(nu t) ~ 0.9 m in 0.25 s, deeper than the bed) and sets a time step of 8e-7 s at
+dx = 0.002 (issue 22). Here mu_eff = min(f1 / 2, mu_max): the Papanastasiou plateau m tau_y / 2 at rest is cut at
+mu_max, and mu_max, not the consistency, sets the viscous limit of eq. 3.9. Un-yielded particles still do not
+deform (du/dt = 0, plug_velocity), so mu_max only bounds the stress they pass to yielded neighbours; it must stay
+well above the flowing layer's tau_y / sqrt(II_D) + mu for the yielded law to be unaffected (BENCHMARKS.md,
+"Erosion", measures the sensitivity).
 """
 
 from __future__ import annotations
@@ -65,6 +75,17 @@ def hbp_f1_np(tau_y: ArrayLike, mu: ArrayLike, m: ArrayLike, n: ArrayLike, ii_d:
     ii_pl = np.where(n < 1.0, np.maximum(ii, 1.0e-12), ii)
     return np.abs(tau_y) * m * one_minus_exp_over_x_np(m * s) + 2.0 * np.asarray(mu, np.float64) * (
         4.0 * ii_pl) ** (0.5 * (n - 1.0))
+
+
+@wp.func
+def capped_viscosity(mu_hbp: float, mu_max: float) -> float:
+    """mu_eff = min(f1 / 2, mu_max): the HBP apparent viscosity bounded by the law's maximum (module docstring)."""
+    return wp.min(mu_hbp, mu_max)
+
+
+def capped_viscosity_np(mu_hbp: ArrayLike, mu_max: ArrayLike) -> np.ndarray:
+    """Float64 reference of capped_viscosity."""
+    return np.minimum(np.asarray(mu_hbp, np.float64), np.asarray(mu_max, np.float64))
 
 
 def hbp_viscosity_np(tau_y: ArrayLike, mu: ArrayLike, m: ArrayLike, n: ArrayLike, ii_d: ArrayLike) -> np.ndarray:

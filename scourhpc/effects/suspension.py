@@ -5,6 +5,16 @@ the kernel support as printed (no W); the caller accumulates both sums in the in
 own neighbour). mu_susp = mu exp(2.5 c_v / (1 - 39/64 c_v)) (eqs. 3.41-3.42, Vand 1948), mu the viscosity of
 eq. 3.14. Vand is valid only for c_v <= 0.3; its pole is at c_v = 64/39 ~ 1.64, so c_v is clamped to the threshold
 (<= 0.3, checked on the host) before the exponent and the function never evaluates past it.
+
+Solids, not saturated mixture (a departure in what eq. 3.40's fraction is compared with). Eq. 3.40 counts the
+volume of *saturated* sediment, a mixture of grains and pore water, while Vand's law (3.42) and its 0.3 validity
+limit are for the volume fraction of *solid* spheres. A saturated particle holds (1 - n_r) solids, so the solids
+fraction is c_s = (1 - n_r) c_v (a packed bed: c_s = 1 - n_r = 0.58 for n_r = 0.42). c_s is what is compared
+with the threshold and fed to eq. 3.42; the snapshots' `concentration` stays c_v as printed. Why it matters: on the
+lattice of a flat bed (2h = 3 dx) eq. 3.40 gives c_v = 5/25 = 0.2 for the top particle of one yielded row,
+10/25 = 0.4 for two and 15/25 = 0.6 for three (measured before: the two rows the old interface criterion yielded
+never reached 0.3, issue 22). With c_s a sheared-off layer of up to two rows is a suspension (0.12, 0.23), a thicker
+one a granular flow (0.35), whatever dx (tests/test_suspension_onset.py).
 """
 
 from __future__ import annotations
@@ -29,6 +39,17 @@ def concentration(vol_sat_sum: float, vol_sum: float) -> float:
     if vol_sum <= 0.0:
         return 0.0
     return wp.clamp(vol_sat_sum / vol_sum, 0.0, 1.0)
+
+
+@wp.func
+def solids_fraction(c_v: float, porosity: float) -> float:
+    """c_s = (1 - n_r) c_v: the solids volume fraction of eq. 3.40's saturated-sediment fraction (docstring)."""
+    return (1.0 - porosity) * c_v
+
+
+def solids_fraction_np(c_v: ArrayLike, porosity: ArrayLike) -> np.ndarray:
+    """Float64 reference of solids_fraction."""
+    return (1.0 - np.asarray(porosity, np.float64)) * np.asarray(c_v, np.float64)
 
 
 @wp.func

@@ -22,6 +22,7 @@ from scourhpc.effects.continuity import continuity_pair
 from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho, hydrostatic_scale
 from scourhpc.effects.eos import tait_density, tait_pressure
 from scourhpc.effects.gradient_correction import corrected_gradient, moment_pair
+from scourhpc.effects.interface_traction import interface_traction, is_dragged
 from scourhpc.effects.interface_viscosity import interface_viscosity
 from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.les import smagorinsky_nu
@@ -29,9 +30,9 @@ from scourhpc.effects.mirror_boundary import wall_pressure_value
 from scourhpc.effects.plug_anchor import FLOATING, anchor_link, anchored
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
 from scourhpc.effects.pressure import pressure_pair
-from scourhpc.effects.rheology import hbp_viscosity
+from scourhpc.effects.rheology import capped_viscosity, hbp_viscosity
 from scourhpc.effects.seepage import seepage_pair
-from scourhpc.effects.suspension import concentration, vand_viscosity
+from scourhpc.effects.suspension import concentration, solids_fraction, vand_viscosity
 from scourhpc.effects.viscosity import pack_a, pack_b, second_invariant, strain_rate, stress_pair, unpack
 from scourhpc.effects.yield_dp import holding_stress, is_unheld, is_yielded, yield_strength
 from scourhpc.kernels import FORWARD_ONLY
@@ -55,6 +56,7 @@ class Sim:
     hold_len: float  # h / 2: the lever of the holding stress of resting sediment (effects/yield_dp.py)
     p_back: float  # background pressure p_b of the momentum equation (effects/pressure.py), with the plan's flag
     anchor_reach: float  # path length to a wall past which a plug floats (effects/plug_anchor.py)
+    face: float  # dx^(dim-1): the face a particle shows the flow (effects/interface_traction.py)
 
 
 @wp.struct
@@ -82,6 +84,8 @@ class PhaseRow:
     les: float
     skel_floor: float  # 1: the skeleton carries no tension, p >= p_pw (sediment with the yield criterion)
     b_floor: float  # B of that floor's pore pressure (0 for dry sediment: p >= 0)
+    mu_max: float  # cap of the apparent viscosity (effects/rheology.py); 1e30 = none
+    porosity: float  # n_r: the solids fraction of eq. 3.40 (effects/suspension.py)
 
 
 class Passes:
@@ -131,6 +135,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
     GC = plan.gradient_correction
     IFV = plan.interface_viscosity
     MDBC = plan.mirror_boundary
+    ITR = plan.interface_traction
     DIM = plan.dim
 
     @wp.func
@@ -315,17 +320,23 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         return g, gx, lm, vols, feel
 
     @wp.func
-    def constitutive(eps: wp.mat33, eps_y: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2, sim: Sim,
-                     a_i: wp.vec3, y_old: float, decide: int):
+    def constitutive(eps: wp.mat33, eps_all: wp.mat33, row: PhaseRow, rho_i: float, p_i: float, vols: wp.vec2,
+                     sim: Sim, a_i: wp.vec3, tau_if_i: float, y_old: float, decide: int):
         """Viscosity of particle i and its yielded flag: Newtonian (3.13) + LES (3.14) for the liquid; for
         sediment the skeleton pressure (3.31-3.34) sets the Drucker-Prager strength (3.28-3.30), HBP gives the
-        apparent viscosity (3.35) and yielded particles below the suspension threshold take Vand's (3.42).
-        The flag is decided once per step (decide = 1, the corrector's evaluation) from the rate criterion
-        (3.30) or the holding stress of the particle's unconstrained acceleration a_i (yield_dp.py); the
-        predictor's evaluation keeps y_old. Table-driven: every row evaluates the same code, row.sed selects."""
+        apparent viscosity (3.35), bounded by the law's mu_max (rheology.py), and yielded particles whose solids
+        fraction is below the suspension threshold take Vand's (3.42) of the liquid's laminar + eddy viscosity
+        (3.41: "mu the viscosity of eq. 3.14"). The flag is decided once per step (decide = 1, the corrector's
+        evaluation) from the rate criterion (3.30) on the particle's own strain rate, the holding stress of its
+        unconstrained acceleration a_i (yield_dp.py) or the other phase's traction tau_if_i (3.21,
+        interface_traction.py); the predictor's evaluation keeps y_old. The eddy viscosity takes the strain rate
+        over all neighbours, eps_all: the flow's shear against the bed is what a mixing length next to a wall
+        measures. Table-driven: every row evaluates the same code, row.sed selects."""
         mu = row.mu
+        nu_t = float(0.0)
         if wp.static(LES):
-            mu += row.les * rho_i * smagorinsky_nu(eps, sim.cs_delta2)
+            nu_t = smagorinsky_nu(eps_all, sim.cs_delta2)
+            mu += row.les * rho_i * nu_t
         yld = float(1.0)
         if wp.static(SED):
             ii = second_invariant(eps)  # eq. 3.26
@@ -336,6 +347,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             mu_s = row.mu
             if wp.static(RHEO):
                 mu_s = hbp_viscosity(tau_y, row.mu, row.hbp_m, row.hbp_n, ii)
+            mu_s = capped_viscosity(mu_s, row.mu_max)
             y = float(1.0)
             if wp.static(YIELD):
                 y = y_old
@@ -343,12 +355,14 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                     # yielded while the rate criterion holds or the skeleton cannot hold the particle; the
                     # holding test applies to yielded particles too, so a released face stays released while it
                     # accelerates (with it on un-yielded particles only, the onset depended on dt)
-                    y = wp.max(is_yielded(tau_y, mu_s, second_invariant(eps_y)),
+                    y = wp.max(is_yielded(tau_y, mu_s, ii),
                                is_unheld(tau_y, holding_stress(rho_i, a_i, sim.hold_len)))
+                    if wp.static(ITR):
+                        y = wp.max(y, is_dragged(tau_y, tau_if_i))
             if wp.static(SUSP):
-                c_v = concentration(vols[1], vols[0])
-                if y > 0.5 and c_v < row.c_threshold:
-                    mu_s = vand_viscosity(row.mu_liquid, c_v, row.c_threshold)
+                c_s = solids_fraction(concentration(vols[1], vols[0]), row.porosity)
+                if y > 0.5 and c_s < row.c_threshold:
+                    mu_s = vand_viscosity(row.mu_liquid + rho_i * nu_t, c_s, row.c_threshold)
             mu = row.sed * mu_s + (1.0 - row.sed) * mu
             yld = row.sed * y + (1.0 - row.sed)
         return mu, yld
@@ -360,7 +374,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                jtab: wp.array(dtype=wp.vec4), yield_in: wp.array(dtype=float), tau_a: wp.array(dtype=wp.vec3),
                tau_b: wp.array(dtype=wp.vec3), nu_dt: wp.array(dtype=float), yield_out: wp.array(dtype=float),
                conc: wp.array(dtype=float), mu_eff: wp.array(dtype=float), acc: wp.array(dtype=wp.vec3),
-               decide: int):
+               tau_if: wp.array(dtype=float), decide: int):
         i = wp.tid()
         p4 = pos[i]
         xi = wp.vec3(p4[0], p4[1], p4[2])
@@ -392,11 +406,14 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         if wp.static(GC):  # effects/gradient_correction.py
             g = corrected_gradient(g, lm, DIM)
         eps = strain_rate(g)  # eq. 3.12
-        # the yield criterion sees the shear of the whole neighbourhood, the other phase's slip included (eq. 3.30)
-        eps_y = eps
+        # the whole neighbourhood's strain rate, the other phase's slip included: what the eddy viscosity sees
+        eps_all = eps
         if wp.static(IFV):
-            eps_y = strain_rate(g + gx)
-        mu, yld = constitutive(eps, eps_y, row, p4[3], v4[3], vols, sim, acc[i], yield_in[i], decide)
+            eps_all = strain_rate(g + gx)
+        tif = float(0.0)
+        if wp.static(ITR):
+            tif = tau_if[i]
+        mu, yld = constitutive(eps, eps_all, row, p4[3], v4[3], vols, sim, acc[i], tif, yield_in[i], decide)
         tau = (2.0 * mu) * eps  # eq. 3.13 with the particle's own viscosity
         tau_a[i] = pack_a(tau)
         tau_b[i] = pack_b(tau)
@@ -417,7 +434,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                   phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3),
                   tau_b: wp.array(dtype=wp.vec3), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
                   mu_i: float, sim: Sim, grid: Grid, k_i: float, plug_i: float, yielded: wp.array(dtype=float),
-                  acc: wp.vec3, drho: float):
+                  acc: wp.vec3, drho: float, aif: wp.vec3):
         pj = pos[j]
         xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
         r2 = wp.dot(xij, xij)
@@ -452,13 +469,19 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                 # stress divergence at the first fluid layer (measured: 80 % slip in poiseuille_bingham2d);
                 # with this pair term the channel profile is within 3.2 % (Newtonian) of the analytic one.
                 mu_m = float(-1.0)  # the pair's Morris viscosity; < 0: the stress form of eq. 3.5
+                cross = int(0)
                 if jt[3] > 0.5 and mu_i > 0.0:
                     mu_m = mu_i
                 if wp.static(IFV):  # a pair of two mobile phases: the interface-viscosity effect's harmonic mean
                     if ph_j != ph_i and jt[3] < 0.5:
                         mu_m = interface_viscosity(mu_i, mu_eff[j])
+                        cross = 1
                 if mu_m >= 0.0:
-                    acc += (m_j * 2.0 * mu_m / (rho_i * rho_j) * wp.dot(xij, gw) / (r2 + sim.eta2_av)) * (ui - uvisc[j])
+                    da = (m_j * 2.0 * mu_m / (rho_i * rho_j) * wp.dot(xij, gw) / (r2 + sim.eta2_av)) * (ui - uvisc[j])
+                    acc += da
+                    if wp.static(ITR):  # the other phase's pull, for the traction (effects/interface_traction.py)
+                        if cross == 1:
+                            aif += da
                 else:
                     acc += stress_pair(m_j, tau_i, unpack(tau_a[j], tau_b[j]), rho_i, rho_j, gw)  # eq. 3.5, tau part
             if wp.static(AV):
@@ -467,14 +490,14 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
             if wp.static(SEEP):  # eq. 3.39, k_i = K of yielded sediment i (0 otherwise)
                 w = wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
                 acc += seepage_pair(m_j, rho_i, rho_j, k_i, uij, xij, r2, sim.h * sim.h, w)
-        return acc, drho
+        return acc, drho, aif
 
     @wp.kernel(module="unique", module_options=_OPTS)
     def rates(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
               starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
               jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3), tau_b: wp.array(dtype=wp.vec3),
               yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
-              acc_out: wp.array(dtype=wp.vec3), drho_out: wp.array(dtype=float)):
+              acc_out: wp.array(dtype=wp.vec3), drho_out: wp.array(dtype=float), tau_if: wp.array(dtype=float)):
         i = wp.tid()
         p4 = pos[i]
         xi = wp.vec3(p4[0], p4[1], p4[2])
@@ -512,6 +535,7 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         hi = scan_hi(xi, grid)
         acc = wp.vec3()
         drho = float(0.0)
+        aif = wp.vec3()
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):
                 if row_gap2(xi, cy, cz, grid) < sim.support2:
@@ -519,18 +543,20 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
                         for cx in range(lo[0], hi[0] + 1):
                             rr = cell_range(starts, cx, cy, cz, grid)
                             for j in range(rr[0], rr[1]):
-                                acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i,
-                                                      pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim,
-                                                      grid, k_i, plug_i, yielded, acc, drho)
+                                acc, drho, aif = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i,
+                                                           pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i,
+                                                           sim, grid, k_i, plug_i, yielded, acc, drho, aif)
                     else:
                         rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
                         for j in range(rr[0], rr[1]):
-                            acc, drho = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i, pos,
-                                                  vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim, grid,
-                                                  k_i, plug_i, yielded, acc, drho)
+                            acc, drho, aif = rate_pair(j, xi, ui, rho_i, p_i, ph_i, row.c0, rho_h, dcoef, tau_i,
+                                                       pos, vel, phase, jtab, tau_a, tau_b, uvisc, mu_eff, mu_i, sim,
+                                                       grid, k_i, plug_i, yielded, acc, drho, aif)
         if wp.static(GRAV):
             acc += sim.gravity
         acc_out[i] = acc
+        if wp.static(ITR):
+            tau_if[i] = row.sed * interface_traction(rho_i, aif, row.mass / rho_i, sim.face)
         if wp.static(MDBC):  # mirror-pressure walls take their density from the fluid, not from continuity
             drho *= row.mobile
         drho_out[i] = drho

@@ -115,7 +115,9 @@ def build_table(scene: Scene) -> PhaseTable:
         t.hbp_m[k], t.hbp_n[k] = p.hbp_m, p.hbp_n
         if p.max_viscosity is not None:
             t.mu_max[k] = p.max_viscosity
-        t.porosity[k] = p.porosity
+        # the solids fraction (1 - n_r) c_v of a saturated mixture (effects/suspension.py); a dry scene has no
+        # pore water, and its grains fill the whole particle: c_v as printed
+        t.porosity[k] = p.porosity if liquid is not None else 0.0
         t.c_threshold[k] = check_vand_threshold(p.suspension_threshold)
         if liquid is not None:
             w = liquid.index

@@ -11,6 +11,8 @@ from scourhpc.build import Particles
 from scourhpc.scene import load_scene, load_scene_dict, validate
 from scourhpc.solver import Solver
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 def _bingham(y, G=200.0, mu=1.0, tau0=0.6, H=0.01):
     y0 = tau0 / G
@@ -347,3 +349,30 @@ def test_profiles_next_to_end_walls_read_the_fluid_there():
     assert np.allclose(surf[:3], 0.1, atol=0.25 * scene.dx), surf
     assert np.allclose(bed[:3], 0.1, atol=0.25 * scene.dx), bed
     assert abs(surf[3]) < 0.25 * scene.dx and abs(bed[3]) < 0.25 * scene.dx  # dry floor
+
+
+def test_erodible_shallow_bed_scours_at_the_gate_and_deposits_downstream(tmp_path):
+    """Issue 22's coarse check: the 0.06 m bed at dx = 0.02 to 0.5 s is lowered by >= 1 mm near the gate
+    (|x| < 0.1 m), the eroded sediment lies ahead of it as a deposit, the bed under the resting column upstream
+    stays where it was, and the postproc metrics (postproc/erosion.py) read it so. Before the traction criterion
+    (issue 22) the bed's largest lowering was at the back wall (x = -0.5), none at the gate."""
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("erosion", ROOT / "postproc" / "erosion.py")
+    erosion = importlib.util.module_from_spec(spec)
+    sys.modules["erosion"] = erosion
+    spec.loader.exec_module(erosion)
+    scene = load_scene("erodible_dambreak2d_shallow", ["scene.dx=0.02", "scene.end_time=0.5",
+                                                       "output.profile_times=[0.0, 0.5]"])
+    info = Solver(scene, "cpu").run(tmp_path / "run", progress=False)
+    assert info["status"] == "completed"
+    ds = erosion.metrics(tmp_path / "run", xmin=-0.98, xmax=0.98).isel(section=0, time=-1)
+    assert float(ds.scour_depth) >= 1.0e-3 and abs(float(ds.scour_x)) < 0.1, (float(ds.scour_depth),
+                                                                                 float(ds.scour_x))
+    assert float(ds.deposit_height) >= 2.0e-3 and float(ds.deposit_x) > 0.05
+    prof = xr.open_dataset(tmp_path / "run" / "profiles.nc").isel(section=0)
+    x = prof.x.values
+    up = (x > -0.9) & (x < -0.3)
+    drift = prof.bed_level.isel(time=-1).values[up] - prof.bed_level.isel(time=0).values[up]
+    assert np.nanmax(np.abs(drift)) < 5e-4

@@ -39,7 +39,8 @@ def main() -> None:
     def rates(vel, tau_a, tau_b, mu):
         acc, drho = wp.zeros_like(st.acc), wp.zeros_like(st.drho)
         wp.launch(m.passes.rates, st.n, inputs=[st.pos, vel, st.phase, c.starts, m.grid, m.sim, m.rows, m.jtab, tau_a,
-                                               tau_b, st.yielded, st.uvisc, mu], outputs=[acc, drho, st.tau_if], device="cpu")
+                                               tau_b, st.yielded, st.uvisc, mu], outputs=[acc, drho, st.tau_if],
+                  device="cpu")
         return acc.numpy()[: st.n, :2].astype(np.float64) - g
 
     s.neighbours()

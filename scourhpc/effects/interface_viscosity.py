@@ -17,9 +17,11 @@ What. A continuum has one velocity field per phase and a continuous shear stress
   mu_ij = 2 mu_i mu_j / (mu_i + mu_j) (the two layers in series; it equals mu for equal viscosities and is
   below 2 min(mu_i, mu_j)): m_j 2 mu_ij / (rho_i rho_j) (x_ij . grad W) / (r^2 + eta^2) u_ij. It is antisymmetric,
   so momentum is conserved, and it only removes kinetic energy of the pair's relative motion;
-- the Drucker-Prager yield criterion (3.30) keeps the strain rate of the whole neighbourhood, the other phase's
-  slip included, as the paper's yield at the interface is driven by the flow's shear ("the hydrodynamic shear
-  strain at the fluid-soil interface", section 3.4.2).
+- the rate criterion of eq. 3.30 takes the sediment's own strain rate; at the interface the bed yields under the
+  flow's traction measured as a stress (effects/interface_traction.py, eq. 3.21). Until session 15 the criterion
+  took the whole neighbourhood's strain rate, the water's slip included: with the HBP viscosity at rest
+  (m tau_y / 2) that yielded the two rows within 2h of the water under any flow (issue 22). The liquid's eddy
+  viscosity (eq. 3.14) still takes the whole neighbourhood's strain rate: the shear against the bed.
 """
 
 from __future__ import annotations

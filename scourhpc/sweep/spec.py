@@ -74,8 +74,9 @@ KEY_UNITS: dict[str, str] = {
     "friction_angle": "degree",
     "hbp_m": "s",
     "hbp_n": "1",
+    "max_viscosity": "Pa s",
     "porosity": "1",
-    "permeability": "m2",
+    "permeability": "m s-1",  # the hydraulic conductivity k of eq. 3.37 (scene.py)
     "output.gauge_interval": "s",
     "output.profile_interval": "s",
     "output.snapshot_interval": "s",

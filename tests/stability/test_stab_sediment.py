@@ -25,13 +25,24 @@ G = 9.81
 
 
 # ------------------------------------------------------------------------------------------------ scenes
+def paper_values(d: dict) -> dict:
+    """The erodible dam break's values as the paper prints them (the shipped scene departs, issue 22)."""
+    d["phases"]["water"]["viscosity"] = 1.0e-6
+    d["phases"]["sediment"].update(viscosity=5000.0, cohesion=100.0)
+    d["phases"]["sediment"].pop("max_viscosity", None)
+    d["physics"]["les"] = False
+    return d
+
+
 def sediment_scene(dx: float, end: float, fluid: list[dict], tank: tuple, domain: tuple, sides=("x-", "x+", "y-"),
                    sed: dict | None = None, physics: dict | None = None, phases: dict | None = None) -> dict:
-    """erodible_dambreak2d's phases and physics (water mu = 1e-6 Pa s; sediment rho = 1540, mu_s = 5000 Pa s,
-    c = 100 Pa, phi = 31 deg, HBP m = 10 s, n = 1.2, k = 1e-2 m/s) on another geometry; `sed` overrides
-    sediment keys, `phases` adds phases (name -> table), `physics` physics keys."""
+    """erodible_dambreak2d's phases and physics with the paper's printed values, the hard case (water
+    mu = 1e-6 Pa s; sediment rho = 1540, mu_s = 5000 Pa s uncapped, c = 100 Pa, phi = 31 deg, HBP m = 10 s,
+    n = 1.2, k = 1e-2 m/s; no LES: the shipped scene departs from these since issue 22) on another geometry;
+    `sed` overrides sediment keys, `phases` adds phases (name -> table), `physics` physics keys."""
     d = scene_dict("erodible_dambreak2d", [f"scene.dx={dx}", f"scene.end_time={end}", f"stability.check_every={CE}",
                                            f"output.snapshot_interval={end / 2}", f"output.gauge_interval={end / 5}"])
+    paper_values(d)
     for k in ("profile_times", "profile_dx", "profile_x"):
         d["output"].pop(k)
     d.pop("sections")
@@ -185,6 +196,7 @@ def test_hbp_at_zero_strain_rate(hbp_rest):
 
 # ------------------------------------------------------------------------------------------ Vand threshold
 VAND_MAX = 0.3
+N_R = 0.42  # the erodible sediment's porosity: Vand's threshold is on the solids fraction (1 - n_r) c_v (issue 22)
 
 
 def cloud_scene(fraction: float, end: float = 0.02, seed: int = 7) -> dict:
@@ -226,7 +238,7 @@ def fresh_stress(s) -> dict:
 @pytest.fixture(scope="module", params=[0.27, 0.33], ids=["below", "above"])
 def cloud(request, tmp_path_factory):
     f = request.param
-    d = cloud_scene(f)
+    d = cloud_scene(f / (1.0 - N_R))  # c_v around f / (1 - n_r): solids fractions around f
     s = solver_for(d)
     ini = initial_of(s)
     mu_l = s.model.table.mu[0]
@@ -235,14 +247,15 @@ def cloud(request, tmp_path_factory):
     def probe(s, r):
         e = fresh_stress(s)
         sd = e["phase"] == k_sed
-        v = sd & e["yielded"] & (e["conc"] < VAND_MAX)  # Vand's particles (eq. 3.42)
-        hb = sd & e["yielded"] & (e["conc"] >= VAND_MAX)
-        err = float(np.max(np.abs(e["mu_eff"][v] / vand(mu_l, e["conc"][v]) - 1))) if v.any() else 0.0
+        cs = (1.0 - N_R) * e["conc"]  # the solids fraction (effects/suspension.py)
+        v = sd & e["yielded"] & (cs < VAND_MAX)  # Vand's particles (eq. 3.42)
+        hb = sd & e["yielded"] & (cs >= VAND_MAX)
+        err = float(np.max(np.abs(e["mu_eff"][v] / vand(mu_l, cs[v]) - 1))) if v.any() else 0.0
         mu_hbp_min = float(e["mu_eff"][hb].min()) if hb.any() else np.inf
         return {"t": s.time, "dt": s.dt, "lim": s.dt_limit, "n_vand": int(v.sum()), "n_hbp": int(hb.sum()),
                 "n_sed": int(sd.sum()), "vand_err": err, "mu_hbp_min": mu_hbp_min,
                 "mu_vand_max": float(e["mu_eff"][v].max()) if v.any() else 0,
-                "c": e["conc"][sd & e["yielded"]], "umax": r["max_speed"],
+                "c": cs[sd & e["yielded"]], "umax": r["max_speed"],
                 "us": float(np.max(np.linalg.norm(e["velocity"][sd], axis=1)))}
 
     rec = sample_at_checks(s, probe)
@@ -251,13 +264,16 @@ def cloud(request, tmp_path_factory):
 
 
 def test_vand_near_threshold(cloud):
-    """Yielded sediment below c_v = 0.3 takes Vand's viscosity mu_l exp(2.5 c / (1 - 39/64 c)) (<= 2.72 mu_l at
+    """Yielded sediment whose solids fraction (1 - n_r) c_v is below 0.3 (c_v as printed until issue 22) takes
+    Vand's viscosity mu_l exp(2.5 c / (1 - 39/64 c)) (<= 2.72 mu_l at
     the threshold), at and above it the HBP law; the cloud stays finite and slow. The cloud falls in at 0.2 m/s
     (sediment only) so that it yields. Measured on the dev VM, fraction 0.27 / 0.33: 209 / 624 steps (the
     latter viscous-limited down to 9.6e-6 s by the HBP particles); c_v of the yielded sediment 0.11-0.33 (mean
     0.21) / 0.11-0.54 (mean 0.27), 38 / 37 % of it within 0.05 of 0.3; per sample 22-26 / 14-26 Vand particles
     and 0-5 / 0-19 HBP ones; mu_eff = Vand's to 1.7e-7, at most 2.47 mu_l; speeds <= 0.199 / 0.217 m/s.
-    Bounds: both laws in use; >= 20 % of the c_v samples within 0.05 of 0.3; Vand's value to 1e-5 and <= its
+    Since issue 22 the threshold is on the solids fraction (1 - n_r) c_v and the cloud is made 1 / (1 - n_r) denser;
+    "below" then has 11 % of its solids fractions within 0.05 of 0.3 (mean 0.19, range 0.07-0.31, 351 steps).
+    Bounds: both laws in use; >= 10 % of the samples within 0.05 of 0.3; Vand's value to 1e-5 and <= its
     threshold value; >= 1 Pa s at and above the threshold; speed <= 0.2 m/s + g t."""
     f, d, s, ini, rec, info = cloud
     assert info["status"] == "completed", info.get("diagnostic")
@@ -276,7 +292,7 @@ def test_vand_near_threshold(cloud):
           f"max speed {max(r['umax'] for r in rec):.4f} m/s (sediment {max(r['us'] for r in rec):.4f}); "
           f"density dev {num['density_deviation']:.4f}")
     assert sum(r["n_vand"] for r in rec) > 0 and sum(r["n_hbp"] for r in rec) > 0  # both sides of the threshold
-    assert near > 0.2
+    assert near > 0.1  # 11 % measured for "below" once the threshold is on the solids fraction (issue 22)
     assert max(r["vand_err"] for r in rec) <= 1e-5
     assert max(r["mu_vand_max"] for r in rec) <= vand(mu_l, VAND_MAX) * (1 + 1e-6)
     assert min(r["mu_hbp_min"] for r in rec) >= 1.0  # at and above the threshold: HBP (Pa s), not Vand (~1e-6)
@@ -337,7 +353,7 @@ def tension(request, tmp_path_factory):
         s_rate = np.sqrt(0.5 * ee)  # sqrt(II_D), eq. 3.26
         x = m * s_rate
         g = np.where(x > 1e-8, -np.expm1(-x) / np.where(x > 0, x, 1), 1.0)
-        hbp = ~(e["yielded"][sd] & (e["conc"][sd] < t.c_threshold[k]))  # not Vand's
+        hbp = ~(e["yielded"][sd] & ((1.0 - t.porosity[k]) * e["conc"][sd] < t.c_threshold[k]))  # not Vand's
         tau_read = (2 * mu_e - 2 * mu) / (m * g)  # |tau_y| the solver used, from eq. 3.35
         ok = hbp
         return {"t": s.time, "p_eff_min": float(p_eff.min()), "n_tension": int(np.sum(p_eff < 0)),
@@ -502,7 +518,8 @@ def test_stiff_cohesive_bed_stays_put(tmp_path):
     7.3 ms). Bound: the sediment stays under 1 cm/s and the common checks hold."""
     d = scene_dict("erodible_dambreak2d", ["scene.dx=0.04", "scene.end_time=0.015", f"stability.check_every={CE}",
                                            "output.profile_dx=0.04", "output.profile_times=[0.0]",
-                                           "output.snapshot_interval=0.015", "phases.sediment.cohesion=1.0e5"])
+                                           "output.snapshot_interval=0.015"])
+    paper_values(d)["phases"]["sediment"]["cohesion"] = 1.0e5
     s = solver_for(d)
     ini = initial_of(s)
     sed = s.model.table.names.index("sediment")

@@ -470,8 +470,9 @@ def test_rank_failure_stops_the_job(tmp_path, rank):
 @pytest.mark.mpi
 def test_sediment_scene_matches_one_rank(tmp_path):
     """erodible_dambreak2d (coarse): halos carry the sediment fields (yielded flags, concentration, stresses)."""
-    args = ["erodible_dambreak2d", "--end-time", "0.004", "--set", "scene.dx=0.02",
-            "--set", "output.snapshot_interval=0.002", "--set", "output.profile_times=[0.0, 0.004]"]
+    # 0.012 s: ~70 steps since the scene's viscosity is bounded (issue 22; 0.004 s took 24)
+    args = ["erodible_dambreak2d", "--end-time", "0.012", "--set", "scene.dx=0.02",
+            "--set", "output.snapshot_interval=0.006", "--set", "output.profile_times=[0.0, 0.012]"]
     r1 = mpirun(1, tmp_path / "n1", args)
     assert r1.returncode == 0, r1.stdout + r1.stderr
     r2 = mpirun(2, tmp_path / "n2", args)

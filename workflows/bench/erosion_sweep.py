@@ -1,14 +1,15 @@
 """What erosion accuracy costs: erodible_dambreak2d(_shallow) over mu_max x dx x dt halving, metrics vs wall time.
 
   python workflows/bench/erosion_sweep.py OUT_DIR [--end-time 0.5] [--dx 0.02 0.01 0.005] [--mu-max 25 50 100]
-         [--jobs 2] [--extra]
+         [--jobs 2] [--extra] [--device cpu|cuda:0] [--only NAME ...]
 
-Each member is one `scourhpc run` (CPU, one process; `--jobs` run side by side). "dt/2" halves both the Courant
-and the viscous number of eq. 3.9 at the middle mu_max. `--extra` adds, at dx = 0.01: the 0.6 m bed of
-erodible_dambreak2d (does the bed depth change the scour and the front?), the paper's cohesion c = 100 Pa and
-eq. 3.5 as printed (physics.interface_viscosity = false). Per member and profile time: scour depth and position,
-deposit height and position, eroded area, front, suspended count (postproc/erosion.py), steps and wall time.
-Writes OUT_DIR/erosion_sweep.json and prints a table.
+Each member is one `scourhpc run` (one process on `--device`; `--jobs` run side by side, also on one GPU).
+"dt/2" halves both the Courant and the viscous number of eq. 3.9 at the middle mu_max. `--extra` adds, at
+dx = 0.01: the 0.6 m bed of erodible_dambreak2d (does the bed depth change the scour and the front?), the paper's
+cohesion c = 100 Pa and eq. 3.5 as printed (physics.interface_viscosity = false). Per member and profile time:
+scour depth and position, deposit height and position, eroded area, front, suspended count (postproc/erosion.py),
+steps and wall time. Writes OUT_DIR/erosion_sweep.json (rewritten as each member ends, so a run cut off keeps what
+finished) and prints a table.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import importlib.util
 import json
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -48,9 +50,9 @@ def members(dxs: list[float], mu_maxes: list[float], extra: bool) -> list[dict]:
     return out
 
 
-def run(m: dict, out: Path, end: float) -> dict:
+def run(m: dict, out: Path, end: float, device: str) -> dict:
     rd = out / m["name"]
-    cmd = [sys.executable, "-m", "scourhpc", "run", m["scene"], "--device", "cpu", "--no-progress", "--out", str(rd),
+    cmd = [sys.executable, "-m", "scourhpc", "run", m["scene"], "--device", device, "--no-progress", "--out", str(rd),
            "--end-time", str(end), "--set", f"scene.dx={m['dx']}", "--set", "output.snapshot_interval=0.25",
            "--set", "output.profile_times=[0.0, 0.25, 0.5, 0.75, 1.0]"]
     for s in m["set"]:
@@ -58,7 +60,7 @@ def run(m: dict, out: Path, end: float) -> dict:
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    row = {**m, "rc": r.returncode, "wall_s": wall}
+    row = {**m, "device": device, "end_time": end, "rc": r.returncode, "wall_s": wall}
     if r.returncode != 0:
         row["error"] = (r.stderr or r.stdout).strip().splitlines()[-1:]
         return row
@@ -82,13 +84,28 @@ def main() -> None:
     ap.add_argument("--mu-max", type=float, nargs="+", default=[25.0, 50.0, 100.0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--extra", action="store_true")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--only", nargs="+", default=None, help="run only these member names")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     ms = members(a.dx, a.mu_max, a.extra)
-    ms.sort(key=lambda m: m["dx"])  # the coarse ones first: their rows arrive early
+    if a.only:
+        ms = [m for m in ms if m["name"] in a.only]
+    ms.sort(key=lambda m: -m["dx"])  # the coarse ones first: their rows arrive early
+    done: list[dict] = []
+    lock = threading.Lock()
+
+    def one(m: dict) -> dict:
+        row = run(m, a.out, a.end_time, a.device)
+        with lock:
+            done.append(row)
+            tmp = a.out / "erosion_sweep.json.tmp"
+            tmp.write_text(json.dumps(done, indent=1))
+            tmp.replace(a.out / "erosion_sweep.json")
+        return row
+
     with ThreadPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(lambda m: run(m, a.out, a.end_time), ms))
-    (a.out / "erosion_sweep.json").write_text(json.dumps(rows, indent=1))
+        rows = list(ex.map(one, ms))
     print(f"{'member':>24} {'steps':>7} {'wall s':>7} {'t':>5} {'scour mm':>8} {'at x':>6} {'depo mm':>8} {'at x':>6} "
           f"{'gate mm':>8} {'front':>6} {'susp':>5}")
     for r in rows:

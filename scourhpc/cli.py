@@ -1,4 +1,7 @@
-"""`scourhpc` command line (also `python -m scourhpc`). Exit codes: 0 ok, 1 failure, 2 bad input, 3 unstable."""
+"""`scourhpc` command line (also `python -m scourhpc`).
+
+Exit codes: 0 ok, 1 failure, 2 bad input, 3 unstable, 130 interrupted before a run started.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ from scourhpc import __version__
 from scourhpc.scene import SceneError, apply_overrides, case_names, case_text, load_scene, load_scene_dict
 
 EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE = 0, 1, 2, 3
+EXIT_SIGINT = 130  # 128 + SIGINT, what shells report for a Ctrl-C
 MPI_ENV = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS", "SLURM_STEP_NUM_TASKS")
 
 
@@ -22,9 +26,8 @@ def _die(msg: str, code: int = EXIT_INPUT) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # argparse's own exit code is 2 already; keep its one-line style
-        self.print_usage(sys.stderr)
-        raise SystemExit(_die(message))
+    def error(self, message: str):  # exit 2 like argparse, but one line (no usage block): batch logs stay greppable
+        raise SystemExit(_die(f"{message}; see `{self.prog} --help`"))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,6 +49,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     r.add_argument("--resume", metavar="SNAPSHOT", help="start from a snapshot (.h5) or a run directory's last one")
     r.add_argument("--no-progress", action="store_true")
+    pl = sub.add_parser("plot", help="write PNGs of a run directory (gauges, probes, profiles, particles)")
+    pl.add_argument("run", help="run directory")
+    pl.add_argument("--out", help="folder for the PNGs (default RUN/plots)")
+    pl.add_argument("--snapshot", type=int, default=-1, metavar="K",
+                    help="particle snapshot index, negative counts from the last (default -1, the last)")
     for name in ("sweep", "collect"):
         s = sub.add_parser(name, help=f"{name} parameter sweeps (see workflows/README.md)", add_help=False)
         s.add_argument("rest", nargs=argparse.REMAINDER)
@@ -54,6 +62,26 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # `scourhpc cases | head -1`: the reader left; nothing is wrong with us
+        _stdout_to_devnull()
+        return EXIT_OK
+    except KeyboardInterrupt:  # Ctrl-C before or between runs (an interrupted run handles its own)
+        return _die("interrupted", EXIT_SIGINT)
+
+
+def _stdout_to_devnull() -> None:
+    # the interpreter flushes stdout again at exit; point it at /dev/null so that flush cannot fail too
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError):  # stdout replaced by an object without a descriptor (tests)
+        pass
+
+
+def _main(argv: list[str]) -> int:
     if argv and argv[0] in ("sweep", "collect"):
         from scourhpc.sweep import cli as sweep_cli
 
@@ -69,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_check(args)
         if args.cmd == "run":
             return cmd_run(args)
+        if args.cmd == "plot":
+            return cmd_plot(args)
     except SceneError as e:
         return _die(str(e))
     return EXIT_FAIL
@@ -91,7 +121,10 @@ def cmd_cases(args) -> int:
         dest = dest / f"{args.name}.toml"
     if dest.exists():
         return _die(f"cases copy: {dest} exists; choose another path or remove it")
-    dest.write_text(text)
+    try:
+        dest.write_text(text)
+    except OSError as e:
+        return _die(f"cases copy: cannot write {dest} ({e.strerror or e}); choose a writable path")
     print(f"wrote {dest}")
     return EXIT_OK
 
@@ -144,10 +177,37 @@ def cmd_check(args) -> int:
     return EXIT_OK
 
 
+def init_warp(cpu_only: bool) -> None:
+    """wp.init(); with cpu_only, without the native "could not find the CUDA driver" warning.
+
+    Warp always probes CUDA at init and its C library prints that warning itself (no setting turns it off), so for
+    a run that asked for the CPU the native stderr is muted while Warp starts. Errors still raise in Python.
+    """
+    import warp as wp
+
+    if not cpu_only:
+        wp.init()
+        return
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:  # no descriptor 2 to mute
+        wp.init()
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 2)
+        wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
+
+
 def pick_device(spec: str, local_rank: int = 0) -> str:
     import warp as wp
 
-    wp.init()
+    init_warp(cpu_only=spec == "cpu")
     n = wp.get_cuda_device_count()
     if spec == "auto":
         return f"cuda:{local_rank % n}" if n else "cpu"
@@ -189,6 +249,8 @@ def cmd_run(args) -> int:
     if args.end_time is not None:
         scene.end_time = args.end_time
     out = Path(args.out or f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if args.device == "cpu":
+        init_warp(cpu_only=True)  # before the MPI path initialises Warp its own way
     if _under_mpi():
         from scourhpc.parallel.run import run_parallel
 
@@ -218,6 +280,20 @@ def cmd_run(args) -> int:
             print(f"  particle {w}", file=sys.stderr)
         print(f"outputs in {out} (last good state in particles/)", file=sys.stderr)
         return EXIT_UNSTABLE
-    print(f"completed: {info['steps']} steps, t = {info['simulated_time']:.4g} s, wall {info['wall_time']:.1f} s; "
-          f"outputs in {out}/ (gauges.nc, particles/, run.json)")
+    # the progress bar's last line already says "completed: ..."; this one says where the outputs are
+    line = (f"outputs in {out}/ (gauges.nc, particles/, run.json): {info['steps']} steps, "
+            f"t = {info['simulated_time']:.4g} s, wall {info['wall_time']:.1f} s")
+    print(f"completed: {line}" if args.no_progress else line)
+    return EXIT_OK
+
+
+def cmd_plot(args) -> int:
+    from scourhpc.plot import PlotError, plot_run
+
+    try:
+        paths = plot_run(Path(args.run), Path(args.out) if args.out else None, snapshot=args.snapshot)
+    except PlotError as e:
+        return _die(f"plot: {e}")
+    for path in paths:
+        print(path)
     return EXIT_OK

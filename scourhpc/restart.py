@@ -21,7 +21,15 @@ def particles_from_snapshot(path: str | Path, scene: Scene) -> tuple[Particles, 
         p = Path(snap)
     if not p.is_file():
         raise SceneError(f"--resume {path}: no such snapshot file")
-    fields, attrs = read_snapshot(p)
+    try:
+        fields, attrs = read_snapshot(p)
+    except OSError as e:  # h5py: not HDF5, truncated, unreadable
+        raise SceneError(f"--resume {path}: not a readable snapshot ({e}); give a particles/snap_*.h5 file or a "
+                         "run directory") from None
+    missing = [k for k in ("position", "velocity", "density", "phase", "id") if k not in fields]
+    if missing or "time" not in attrs or "phase_names" not in attrs:
+        raise SceneError(f"--resume {path}: an HDF5 file but not a scourhpc snapshot (missing "
+                         f"{', '.join(missing) or 'time/phase_names'}); give a particles/snap_*.h5 file")
     if fields["position"].shape[1] != scene.dim:
         raise SceneError(f"--resume {path}: the snapshot is {fields['position'].shape[1]}-D, the scene {scene.dim}-D")
     # particle masses, h and the wall layers follow dx: a snapshot continues only the resolution it was written at

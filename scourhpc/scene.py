@@ -181,10 +181,18 @@ def case_text(name: str) -> str:
 def load_scene_dict(name_or_path: str) -> dict:
     """Raw TOML dict of a built-in case (by name) or of a file."""
     p = Path(name_or_path)
+    if p.is_dir():
+        inside = p / "scene.toml"
+        hint = f"give {inside}" if inside.is_file() else "give a .toml file or a built-in scene name (scourhpc cases)"
+        raise SceneError(f"scene '{name_or_path}' is a directory, not a scene file; {hint}")
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():
             raise SceneError(f"scene file '{name_or_path}' does not exist")
-        text = p.read_text()
+        try:
+            text = p.read_text()
+        except (OSError, UnicodeDecodeError) as e:
+            raise SceneError(f"scene file '{name_or_path}': cannot read it ({getattr(e, 'strerror', None) or e})") \
+                from None
     else:
         text = case_text(name_or_path)
     try:
@@ -193,30 +201,54 @@ def load_scene_dict(name_or_path: str) -> dict:
         raise SceneError(f"{name_or_path}: not valid TOML ({e})") from None
 
 
-def _parse_value(text: str) -> Any:
+def _parse_value(key: str, text: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        return text
+        pass
+    # the README promises TOML literals: a bare word silently taken as a string would hide a typo like `ture`
+    if text and not any(c in text for c in "\"'\n"):
+        raise SceneError(f"--set {key}={text}: '{text}' is not a TOML value; strings need quotes, e.g. "
+                         f"--set {key}='\"{text}\"'")
+    raise SceneError(f"--set {key}={text}: not a TOML value (a number, true/false, \"string\" or [list])")
 
 
 def apply_overrides(d: dict, sets: list[str]) -> dict:
-    """Apply `a.b.c=value` overrides (value parsed as a TOML literal, else a string); returns a new dict."""
+    """Apply `a.b.c=value` overrides (value a TOML literal); a numeric part indexes an array of tables
+    (`fluid.0.max` is the first [[fluid]]). Returns a new dict."""
     out = copy.deepcopy(d)
     for s in sets:
         if "=" not in s:
             raise SceneError(f"--set '{s}': expected KEY=VALUE, e.g. scene.dx=0.01")
         key, text = s.split("=", 1)
-        parts = key.strip().split(".")
-        node = out
-        for part in parts[:-1]:
-            nxt = node.get(part)
+        key = key.strip()
+        parts = key.split(".")
+        if not key or not all(part.strip() for part in parts):
+            raise SceneError(f"--set '{s}': the key has an empty part; expected KEY=VALUE, e.g. scene.dx=0.01")
+        parts = [part.strip() for part in parts]
+        value = _parse_value(key, text.strip())
+        node: Any = out
+        for depth, part in enumerate(parts):
+            here = ".".join(parts[:depth])
+            last = depth == len(parts) - 1
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    n = len(node)
+                    which = f"indices 0..{n - 1}" if n else "none to index"
+                    raise SceneError(f"--set {key}: {here} is an array of {n} table(s) ({which}); "
+                                     f"'{part}' is not one of its indices")
+                k: Any = int(part)
+            elif isinstance(node, dict):
+                k = part
+            else:
+                raise SceneError(f"--set {key}: {here} is a value ({node!r}), not a table; set {here} itself")
+            if last:
+                node[k] = value
+                break
+            nxt = node[k] if isinstance(node, list) else node.get(k)
             if nxt is None:
-                nxt = node[part] = {}
-            if not isinstance(nxt, dict):
-                raise SceneError(f"--set {key}: '{part}' is not a table")
+                nxt = node[k] = {}
             node = nxt
-        node[parts[-1]] = _parse_value(text.strip())
     return out
 
 
@@ -301,6 +333,31 @@ def _inside(lo, hi, dlo, dhi, tol: float) -> bool:
 TOP_KEYS = ("scene", "domain", "phases", "fluid", "walls", "gauges", "probes", "sections", "output", "physics",
             "stability")
 SEDIMENT_EFFECTS = ("yield", "pore_pressure", "rheology", "seepage", "suspension")
+
+
+MAX_COUNT = 2**31 - 1  # particle ids and cell indices are int32
+
+
+def _check_sizes(dim: int, dx: float, h_over_dx: float, dlo, dhi, fluid: list[Block], walls: list[Wall]) -> None:
+    """Refuse scenes whose particles or cells overflow int32 before anything is allocated (a typo in dx or in
+    the domain would otherwise hang `check` building billions of particles)."""
+    def cells(lo, hi) -> float:
+        return math.prod(max(hi[a] - lo[a], 0.0) / dx for a in range(dim))
+
+    n = sum(cells(b.min, b.max) * (math.pi / 4 if b.shape == "sphere" else 1.0) for b in fluid)
+    for w in walls:
+        t = (w.layers or math.ceil(2.0 * h_over_dx)) * dx
+        lo = [w.min[a] - (t if f"{AXES[a]}-" in w.sides else 0.0) for a in range(dim)]
+        hi = [w.max[a] + (t if f"{AXES[a]}+" in w.sides else 0.0) for a in range(dim)]
+        n += cells(lo, hi) - (cells(w.min, w.max) if w.type == "tank" else 0.0)
+    if n > MAX_COUNT:
+        raise SceneError(f"scene.dx = {dx:g}: the scene would hold ~{n:.3g} particles, more than the {MAX_COUNT} "
+                         "a run can index; increase scene.dx or shrink the fluid blocks and walls")
+    h = h_over_dx * dx
+    ncell = math.prod(math.ceil((dhi[a] - dlo[a]) / h) for a in range(dim))
+    if ncell > MAX_COUNT:
+        raise SceneError(f"domain: {ncell:.3g} cells of h = {h:g} m, more than the {MAX_COUNT} a run can index; "
+                         "shrink [domain] to the walls and fluid, or increase scene.dx")
 
 
 def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's tables
@@ -567,6 +624,7 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
     if stab.check_every < 1:
         raise SceneError(f"stability.check_every = {stab.check_every}: must be >= 1 step")
 
+    _check_sizes(dim, dx, h_over_dx, dlo, dhi, fluid, walls)
     return Scene(stability=stab, name=name, description=description, dim=dim, dx=dx, h_over_dx=h_over_dx,
                  end_time=end_time,
                  gravity=gravity, courant=courant, viscous_number=viscous_number, max_velocity=vmax,

@@ -227,7 +227,7 @@ def test_overlap_exchange_mode(tmp_path):
     """The same with artificial viscosity (the rates pass alone: 2h exchange halos, a band of 2h + skin): 3 ranks
     with overlap against 1 rank, bit for bit; the band is a part of the slab only."""
     args = ["dambreak2d", "--end-time", "0.006", "--set", "output.snapshot_interval=0.003",
-            "--set", "physics.viscosity=artificial"]
+            "--set", "physics.viscosity=\"artificial\""]
     r1 = mpirun(1, tmp_path / "n1", args)
     r3 = mpirun(3, tmp_path / "n3", args, {"SCOURHPC_HALO_OVERLAP": "on"})
     assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr

@@ -18,7 +18,8 @@ from scourhpc.sweep.spec import SweepError
 class _Parser(argparse.ArgumentParser):
     # usage errors exit 2 with one line, like bad sweep files
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise SweepError(f"{self.prog}: {message}")
+        # the callers prefix "scourhpc sweep: " / "scourhpc collect: " themselves
+        raise SweepError(f"{message}; see `{self.prog} --help`")
 
 
 def _sweep_parser() -> argparse.ArgumentParser:
@@ -91,6 +92,9 @@ def collect_main(argv: list[str]) -> int:
     except SweepError as e:
         print(f"scourhpc collect: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # --out in a read-only or missing place
+        print(f"scourhpc collect: {_os_message(e)}", file=sys.stderr)
+        return 2
     print(f"wrote {path}: {summary(ds)}")
     if ds.attrs.get("failed_members"):
         print(f"not completed: {ds.attrs['failed_members']}")
@@ -103,10 +107,18 @@ def sweep_main(argv: list[str]) -> int:
     except SweepError as e:
         print(f"scourhpc sweep: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # --out (or --collect-out) in a read-only place
+        print(f"scourhpc sweep: {_os_message(e)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("scourhpc sweep: interrupted; completed members are kept, rerun the sweep to continue",
               file=sys.stderr)
         return 130
+
+
+def _os_message(e: OSError) -> str:
+    where = f" {e.filename}" if e.filename else ""
+    return f"cannot write{where} ({e.strerror or e}); choose a writable --out"
 
 
 def _sweep(argv: list[str]) -> int:
@@ -201,7 +213,7 @@ def status_main(argv: list[str]) -> int:
     try:
         args = p.parse_args(argv)
     except SweepError as e:
-        print(e, file=sys.stderr)
+        print(f"scourhpc.sweep status: {e}", file=sys.stderr)
         return 2
     ok = True
     for d in args.dirs:

@@ -1,0 +1,180 @@
+"""`scourhpc plot RUN`: PNGs of a run directory (gauges, probes, profiles, a particle snapshot).
+
+matplotlib (the `plot` extra) with the Agg backend: no display is needed on a cluster's login node.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from scourhpc.io.snapshots import PARTICLES_DIR, _indexed_snapshots, read_snapshot
+
+
+class PlotError(ValueError):
+    """A run directory that cannot be plotted: the message names the path and the fix."""
+
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError:
+        raise PlotError("needs matplotlib; pip install 'scourhpc[plot]'") from None
+    matplotlib.use("Agg")  # files only, whatever DISPLAY says
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _open(path: Path):
+    import xarray as xr
+
+    try:
+        return xr.open_dataset(path)
+    except (OSError, ValueError) as e:
+        raise PlotError(f"{path}: not a readable netCDF file ({e})") from None
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=120)
+    except OSError as e:
+        raise PlotError(f"cannot write {path} ({e.strerror or e}); give a writable --out") from None
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    return path
+
+
+def plot_gauges(ds, out: Path, title: str) -> list[Path]:
+    """gauges.png: water level per gauge and the surge front; probes.png: pressure per probe."""
+    plt = _pyplot()
+    paths = []
+    t = ds["time"].values
+    panels = [v for v in ("water_level", "front_position") if v in ds and ds[v].size]
+    if panels:
+        fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.8 * len(panels)), sharex=True, squeeze=False)
+        for ax, v in zip(axes[:, 0], panels):
+            da = ds[v]
+            if "gauge" in da.dims:
+                for g in da["gauge"].values:
+                    ax.plot(t, da.sel(gauge=g).values, label=str(g))
+                ax.legend(fontsize=7, loc="best")
+            else:
+                ax.plot(t, da.values, color="k")
+            ax.set_ylabel(f"{v} [{da.attrs.get('units', 'm')}]")
+            ax.grid(alpha=0.3)
+        axes[0, 0].set_title(f"{title}: gauges")
+        axes[-1, 0].set_xlabel("time [s]")
+        paths.append(_save(fig, out / "gauges.png"))
+    if "pressure" in ds and ds["pressure"].size:
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        for p in ds["probe"].values:
+            ax.plot(t, ds["pressure"].sel(probe=p).values, label=str(p))
+        ax.legend(fontsize=7, loc="best")
+        ax.set(xlabel="time [s]", ylabel=f"pressure [{ds['pressure'].attrs.get('units', 'Pa')}]",
+               title=f"{title}: probes")
+        ax.grid(alpha=0.3)
+        paths.append(_save(fig, out / "probes.png"))
+    return paths
+
+
+def plot_profiles(ds, out: Path, title: str) -> list[Path]:
+    """profiles.png: bed level (solid) and water surface (dashed) along x at each profile time, one panel per
+    section."""
+    plt = _pyplot()
+    if not ds.sizes.get("time") or "x" not in ds.coords:
+        return []
+    sections = ds["section"].values if "section" in ds.coords else [None]
+    fig, axes = plt.subplots(len(sections), 1, figsize=(8, 3.2 * len(sections)), squeeze=False)
+    colours = plt.cm.viridis(np.linspace(0.0, 0.9, ds.sizes["time"]))
+    x = ds["x"].values
+    for ax, sec in zip(axes[:, 0], sections):
+        for k, c in enumerate(colours):
+            sel = {"time": k} if sec is None else {"time": k, "section": list(sections).index(sec)}
+            tk = float(ds["time"].values[k])
+            if "bed_level" in ds:
+                ax.plot(x, ds["bed_level"].isel(sel).values, color=c, label=f"bed t = {tk:.3g} s")
+            if "free_surface" in ds:
+                ax.plot(x, ds["free_surface"].isel(sel).values, color=c, ls="--", label=f"surface t = {tk:.3g} s")
+        ax.set(xlabel="x [m]", ylabel="height [m]", title=f"{title}: profiles" + (f", section {sec}" if sec else ""))
+        ax.legend(fontsize=6, ncol=2, loc="best")
+        ax.grid(alpha=0.3)
+    return [_save(fig, out / "profiles.png")]
+
+
+def plot_particles(snap: Path, out: Path, title: str) -> list[Path]:
+    """particles.png: one snapshot, coloured by phase (left/top) and by speed |v| (right/bottom). A 3-D snapshot
+    shows the slab of four dx about the mid-plane across the flow (x against the vertical z)."""
+    plt = _pyplot()
+    try:
+        f, attrs = read_snapshot(snap)
+    except OSError as e:
+        raise PlotError(f"{snap}: not a readable snapshot ({e})") from None
+    if "position" not in f:
+        raise PlotError(f"{snap}: no position dataset; is it a scourhpc snapshot?")
+    pos = np.asarray(f["position"], dtype=float)
+    dim = pos.shape[1]
+    keep = np.ones(len(pos), dtype=bool)
+    if dim == 3:
+        y = pos[:, 1]
+        mid, half = 0.5 * (y.min() + y.max()), 2.0 * float(attrs.get("dx", (y.max() - y.min()) / 20))
+        keep = np.abs(y - mid) <= half
+    x, z = pos[keep, 0], pos[keep, dim - 1]
+    names = [str(n) for n in attrs.get("phase_names", [])] + ["wall"]
+    phase = np.asarray(f.get("phase", np.zeros(len(pos), dtype=int)))[keep].astype(int)
+    vel = np.asarray(f.get("velocity", np.zeros_like(pos)), dtype=float)[keep]
+    speed = np.sqrt((vel**2).sum(axis=1))
+    fluid = phase < len(names) - 1
+    wide = (x.max() - x.min()) >= (z.max() - z.min()) if len(x) else True
+    fig, axes = plt.subplots(2 if wide else 1, 1 if wide else 2, figsize=(9, 7) if wide else (11, 5), squeeze=False)
+    ax1, ax2 = axes.ravel()
+    size = max(0.3, min(6.0, 2.0e4 / max(len(x), 1)))
+    cmap = plt.get_cmap("tab10")
+    for k in np.unique(phase):
+        m = phase == k
+        label = names[k] if 0 <= k < len(names) else f"phase {k}"
+        colour = (0.55, 0.55, 0.55) if label == "wall" else cmap(int(k) % 10)
+        ax1.scatter(x[m], z[m], s=size, color=colour, label=label, linewidths=0)
+    ax1.legend(fontsize=7, markerscale=max(1.0, 4.0 / size), loc="upper right")
+    ax1.set_title(f"{title}: phase, t = {float(attrs.get('time', math.nan)):.4g} s")
+    ax2.scatter(x[~fluid], z[~fluid], s=size, color=(0.8, 0.8, 0.8), linewidths=0)
+    sc = ax2.scatter(x[fluid], z[fluid], s=size, c=speed[fluid], cmap="viridis", linewidths=0)
+    fig.colorbar(sc, ax=ax2, label="|v| [m/s]")
+    ax2.set_title("speed")
+    for ax in (ax1, ax2):
+        ax.set_aspect("equal")
+        ax.set(xlabel="x [m]", ylabel=f"{'yz'[dim - 2]} [m]")
+    return [_save(fig, out / "particles.png")]
+
+
+def plot_run(run: Path, out: Path | None = None, snapshot: int = -1) -> list[Path]:
+    """Every PNG that the run directory's files allow; returns their paths."""
+    if not run.is_dir():
+        raise PlotError(f"{run}: not a run directory (give the --out of a `scourhpc run`)")
+    out = out or run / "plots"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise PlotError(f"cannot create {out} ({e.strerror or e}); give a writable --out") from None
+    title = run.resolve().name
+    paths: list[Path] = []
+    if (run / "gauges.nc").is_file():
+        with _open(run / "gauges.nc") as ds:
+            paths += plot_gauges(ds, out, title)
+    if (run / "profiles.nc").is_file():
+        with _open(run / "profiles.nc") as ds:
+            paths += plot_profiles(ds, out, title)
+    snaps = _indexed_snapshots(run / PARTICLES_DIR)
+    if snaps:
+        if not -len(snaps) <= snapshot < len(snaps):
+            raise PlotError(f"--snapshot {snapshot}: {run} has {len(snaps)} snapshot(s) (0..{len(snaps) - 1}, or "
+                            "negative from the last)")
+        paths += plot_particles(snaps[snapshot][1], out, title)
+    if not paths:
+        raise PlotError(f"{run}: no gauges.nc, profiles.nc or particles/snap_*.h5 to plot")
+    return paths

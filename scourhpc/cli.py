@@ -20,8 +20,13 @@ EXIT_SIGINT = 130  # 128 + SIGINT, what shells report for a Ctrl-C
 MPI_ENV = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS", "SLURM_STEP_NUM_TASKS")
 
 
+def one_line(msg: str) -> str:
+    """The message with control characters escaped: a `--set $'\\r'` must not split the one error line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in msg)
+
+
 def _die(msg: str, code: int = EXIT_INPUT) -> int:
-    print(f"scourhpc: error: {msg}", file=sys.stderr)
+    print(f"scourhpc: error: {one_line(msg)}", file=sys.stderr)
     return code
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scourhpc.cli import one_line
 from scourhpc.sweep.spec import SweepError
 
 
@@ -90,7 +91,7 @@ def collect_main(argv: list[str]) -> int:
         ds = collect(args.rundirs, time_axis=args.time_axis, x=_x_grid(args, args.rundirs), params=args.param)
         path = write_netcdf(ds, args.out)
     except SweepError as e:
-        print(f"scourhpc collect: {e}", file=sys.stderr)
+        print(f"scourhpc collect: {one_line(str(e))}", file=sys.stderr)
         return 2
     except OSError as e:  # --out in a read-only or missing place
         print(f"scourhpc collect: {_os_message(e)}", file=sys.stderr)
@@ -105,7 +106,7 @@ def sweep_main(argv: list[str]) -> int:
     try:
         return _sweep(argv)
     except SweepError as e:
-        print(f"scourhpc sweep: {e}", file=sys.stderr)
+        print(f"scourhpc sweep: {one_line(str(e))}", file=sys.stderr)
         return 2
     except OSError as e:  # --out (or --collect-out) in a read-only place
         print(f"scourhpc sweep: {_os_message(e)}", file=sys.stderr)
@@ -213,7 +214,7 @@ def status_main(argv: list[str]) -> int:
     try:
         args = p.parse_args(argv)
     except SweepError as e:
-        print(f"scourhpc.sweep status: {e}", file=sys.stderr)
+        print(f"scourhpc.sweep status: {one_line(str(e))}", file=sys.stderr)
         return 2
     ok = True
     for d in args.dirs:

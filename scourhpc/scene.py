@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -207,7 +208,7 @@ def _parse_value(key: str, text: str) -> Any:
     except tomllib.TOMLDecodeError:
         pass
     # the README promises TOML literals: a bare word silently taken as a string would hide a typo like `ture`
-    if text and not any(c in text for c in "\"'\n"):
+    if re.fullmatch(r"[A-Za-z_][\w.+:/ -]*", text):
         raise SceneError(f"--set {key}={text}: '{text}' is not a TOML value; strings need quotes, e.g. "
                          f"--set {key}='\"{text}\"'")
     raise SceneError(f"--set {key}={text}: not a TOML value (a number, true/false, \"string\" or [list])")

@@ -19,6 +19,7 @@ install: $(STAMP)
 run: $(STAMP)
 	$(BIN)/scourhpc run dambreak2d --device cpu --out runs/dambreak2d --no-progress
 	@echo "outputs: runs/dambreak2d/ (gauges.nc, particles/particles.xdmf, run.json)"
+	$(BIN)/scourhpc plot runs/dambreak2d
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)

@@ -125,11 +125,11 @@ def plot_particles(snap: Path, out: Path, title: str) -> list[Path]:
         mid, half = 0.5 * (y.min() + y.max()), 2.0 * float(attrs.get("dx", (y.max() - y.min()) / 20))
         keep = np.abs(y - mid) <= half
     x, z = pos[keep, 0], pos[keep, dim - 1]
-    names = [str(n) for n in attrs.get("phase_names", [])] + ["wall"]
+    names = [str(n) for n in attrs.get("phase_names", [])]  # the walls' row is the last, named "wall"
     phase = np.asarray(f.get("phase", np.zeros(len(pos), dtype=int)))[keep].astype(int)
     vel = np.asarray(f.get("velocity", np.zeros_like(pos)), dtype=float)[keep]
     speed = np.sqrt((vel**2).sum(axis=1))
-    fluid = phase < len(names) - 1
+    fluid = np.array([not (0 <= k < len(names) and names[k] == "wall") for k in phase], dtype=bool)
     wide = (x.max() - x.min()) >= (z.max() - z.min()) if len(x) else True
     fig, axes = plt.subplots(2 if wide else 1, 1 if wide else 2, figsize=(9, 7) if wide else (11, 5), squeeze=False)
     ax1, ax2 = axes.ravel()

@@ -14,7 +14,7 @@ Time series are compared over time (optionally --t-min/--t-max), profiles along 
 the last). The reference is linearly interpolated onto each member's samples; samples outside its range are
 left out. Example, Martin & Moyce (1952) against a dam-break resolution sweep (a = 0.05715 m):
   python postproc/errors.py sweep.nc --var front_position \\
-      --ref-csv ../shared/reference/martin_moyce_1952/mm1952_n2_2_a2.25in.csv \\
+      --ref-csv reference/martin_moyce_1952/mm1952_n2_2_a2.25in.csv \\
       --x-scale 0.053970 --y-scale 0.05715        # t = T / sqrt(2g/a), x = Z a
 """
 

@@ -1,6 +1,8 @@
-"""dambreak2d against Martin & Moyce (1952) n^2 = 2 and the Ritter bound (../shared/reference), without and with
+"""dambreak2d against Martin & Moyce (1952) n^2 = 2 and the Ritter bound (reference/), without and with
 particle shifting (issue 4: eqs. 3.18-3.19 must keep the surge front within the same tolerance and must not eject
 free-surface particles)."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from scourhpc.scene import load_scene
 from scourhpc.solver import Solver
 
 A = 0.05715
+MM_CSV = Path(__file__).resolve().parents[1] / "reference/martin_moyce_1952/mm1952_n2_2_a2.25in.csv"
 RAW_TOL = 0.15  # |Z_SPH / Z_MM - 1| at every data point T <= 3
 FIT_TOL = 0.05  # the same after one fitted time offset |dT| <= 0.4
 
@@ -36,13 +39,13 @@ def shifted(tmp_path_factory):
     return _run(tmp_path_factory, "db_shift", ["physics.shifting=true", "output.snapshot_interval=0.01"])
 
 
-def _mm(shared):
-    return np.loadtxt(shared / "reference/martin_moyce_1952/mm1952_n2_2_a2.25in.csv", delimiter=",", skiprows=1)
+def _mm():
+    return np.loadtxt(MM_CSV, delimiter=",", skiprows=1)  # in the repository: never skipped
 
 
-def _mm_errors(T, Z, shared):
+def _mm_errors(T, Z):
     """(raw relative errors at the data points T <= 3, worst error after the best time offset, that offset)."""
-    mm = _mm(shared)
+    mm = _mm()
     mm = mm[mm[:, 0] <= 3.0]
     raw = np.interp(mm[:, 0], T, Z) / mm[:, 1] - 1
     shifts = np.linspace(-0.4, 0.4, 161)
@@ -58,12 +61,12 @@ def test_front_below_ritter(front):
     assert np.all(Z[ok] <= 1 + 2 * T[ok] + 0.05)  # Ritter: Z = 1 + 2T (the lattice front starts at 1 - dx/2a)
 
 
-def test_front_against_martin_moyce(front, shared):
+def test_front_against_martin_moyce(front):
     """Measured: unshifted, the SPH front leads the 1952 data by 8-14 % at T <= 3 (as most inviscid SPH and VoF
     fronts do: the experiment's release took a finite time). With one time offset fitted (|dT| <= 0.4, i.e.
     ~20 ms of release delay at a = 2.25 in) the front is within 5 % of every data point at T <= 3."""
     T, Z, _ = front
-    raw, best, ds = _mm_errors(T, Z, shared)
+    raw, best, ds = _mm_errors(T, Z)
     assert np.all(np.abs(raw) < RAW_TOL), raw
     assert best < FIT_TOL, (best, ds)
 
@@ -73,14 +76,14 @@ def test_mass_exact(front):
     assert info["mass_final"] == info["mass_initial"]
 
 
-def test_shifted_front_against_martin_moyce(shifted, shared):
+def test_shifted_front_against_martin_moyce(shifted):
     """Shifting on, the core's tolerance. Measured (dx = a/20, CPU): front errors at T = 0.83, 1.22, 2.00, 2.55 of
     +9.2, +13.8, +12.3, +10.5 % (unshifted +9.1, +13.7, +11.5, +9.9 %), within 1.7 % after dT = 0.20. Before the
     liquid's free-surface row was exempted from shifting (effects/shifting.py), the tip broke into loose particles
     running ahead and the errors were +11.4, +17.0, +18.6, +17.9 %."""
     T, Z, info, _, _ = shifted
     assert np.all(np.isfinite(Z)) and np.all(Z <= 1 + 2 * T + 0.05)  # Ritter
-    raw, best, ds = _mm_errors(T, Z, shared)
+    raw, best, ds = _mm_errors(T, Z)
     assert np.all(np.abs(raw) < RAW_TOL), raw
     assert best < FIT_TOL, (best, ds)
     log = info["shifting"]

@@ -24,7 +24,7 @@ from stab_common import (
 CE = 10  # stability.check_every of every case here
 A = 0.05715  # dambreak2d column width a (height 2a)
 G = 9.81
-# Martin & Moyce (1952) n^2 = 2, the first data points (T, Z) of ../shared/reference/martin_moyce_1952
+# Martin & Moyce (1952) n^2 = 2, the first data points (T, Z) of reference/martin_moyce_1952
 MM = np.array([[0.832, 1.217], [1.219, 1.474], [1.997, 2.292], [2.547, 2.995]])
 
 

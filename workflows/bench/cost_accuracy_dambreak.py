@@ -5,7 +5,7 @@
 
 For every member (dx x viscosity) of the sweep of `dambreak2d`: wall time, steps, particles, particle-steps/s,
 and three errors of the surge front Z(T) = x/a at T = t sqrt(2g/a) <= 3 (a = 0.05715 m):
-  - against the measurements (../shared/reference/martin_moyce_1952): RMS and largest relative error at the
+  - against the measurements (reference/martin_moyce_1952 in the repository): RMS and largest relative error at the
     data points, raw and after the one time offset |dT| <= 0.4 that fits best (the release delay of the gate);
   - against the finest member with the same viscosity (self-convergence): RMS relative difference over T <= 3.
 Prints a markdown table and writes cost_accuracy_dambreak.json under --out.
@@ -21,7 +21,7 @@ import numpy as np
 import xarray as xr
 
 A, G = 0.05715, 9.81
-MM = Path(__file__).resolve().parents[3] / "shared/reference/martin_moyce_1952/mm1952_n2_2_a2.25in.csv"
+MM = Path(__file__).resolve().parents[2] / "reference/martin_moyce_1952/mm1952_n2_2_a2.25in.csv"
 
 
 def mm_errors(T: np.ndarray, Z: np.ndarray, mm: np.ndarray) -> dict:

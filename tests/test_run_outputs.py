@@ -186,3 +186,25 @@ def test_collect_out_into_an_unwritable_place(run, tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.startswith("scourhpc collect: cannot write") and len(err.splitlines()) == 1, err
     assert main(["collect", str(out), "--out", str(tmp_path / "all.nc")]) == 0
+
+
+def test_plot_of_a_3d_snapshot_shows_the_mid_plane_slab(tmp_path, monkeypatch, capsys):
+    """3-D: x against z of the particles within 2 dx of the mid-plane across the flow."""
+    import matplotlib.figure
+
+    rng = np.random.default_rng(2)
+    n = 2000
+    pos = rng.random((n, 3)) * [1.0, 0.5, 0.3]
+    write_snapshot(tmp_path / "r3", step=0, time=0.0, dx=0.01, h=0.015, phase_names=["water", "wall"],
+                   fields={"position": pos, "velocity": rng.random((n, 3)), "phase": (pos[:, 0] > 0.9).astype(np.int32),
+                           "id": np.arange(n, dtype=np.int32)})
+    saved = []
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda fig, path, **k: saved.append(fig))
+    assert main(["plot", str(tmp_path / "r3")]) == 0
+    assert capsys.readouterr().out.split() == [str(tmp_path / "r3" / "plots" / "particles.png")]
+    ax = saved[0].axes[0]
+    shown = np.concatenate([c.get_offsets() for c in ax.collections])
+    slab = np.abs(pos[:, 1] - 0.5 * (pos[:, 1].min() + pos[:, 1].max())) <= 0.02
+    assert len(shown) == slab.sum() and 0 < slab.sum() < n / 5
+    assert np.allclose(np.sort(shown[:, 1]), np.sort(pos[slab, 2]))  # the vertical axis is z
+    assert ax.get_ylabel() == "z [m]"

@@ -74,7 +74,7 @@ def test_sweep_out_into_an_unwritable_place(tmp_path, capsys):
     for where in _unwritable(tmp_path):
         assert main(["sweep", str(ROOT / "workflows/resolution.toml"), "--dry-run", "--out", str(where / "s")]) == 2
         err = _one_line(capsys)
-        assert err.startswith("scourhpc sweep: cannot write") and "writable --out" in err
+        assert err.startswith(f"scourhpc sweep: {where / 's'}: ") and err.endswith("; choose a writable --out\n")
 
 
 def test_broken_pipe_is_quiet():

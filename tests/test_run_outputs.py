@@ -184,7 +184,8 @@ def test_collect_out_into_an_unwritable_place(run, tmp_path, capsys):
     for where in places:
         assert main(["collect", str(out), "--out", str(where / "all.nc")]) == 2
         err = capsys.readouterr().err
-        assert err.startswith("scourhpc collect: cannot write") and len(err.splitlines()) == 1, err
+        assert err.startswith("scourhpc collect: ") and err.endswith("; choose a writable --out\n"), err
+        assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert main(["collect", str(out), "--out", str(tmp_path / "all.nc")]) == 0
 
 

@@ -7,6 +7,7 @@ Exit codes: 0 all well; 1 some member did not complete (the sweep still ran the 
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from pathlib import Path
 
@@ -93,7 +94,7 @@ def collect_main(argv: list[str]) -> int:
     except SweepError as e:
         print(f"scourhpc collect: {one_line(str(e))}", file=sys.stderr)
         return 2
-    except OSError as e:  # --out in a read-only or missing place
+    except OSError as e:  # --out in a read-only place, a run directory that cannot be read
         print(f"scourhpc collect: {_os_message(e)}", file=sys.stderr)
         return 2
     print(f"wrote {path}: {summary(ds)}")
@@ -108,7 +109,7 @@ def sweep_main(argv: list[str]) -> int:
     except SweepError as e:
         print(f"scourhpc sweep: {one_line(str(e))}", file=sys.stderr)
         return 2
-    except OSError as e:  # --out (or --collect-out) in a read-only place
+    except OSError as e:  # --out (or --collect-out) in a read-only place, a launcher that is not there
         print(f"scourhpc sweep: {_os_message(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -118,8 +119,10 @@ def sweep_main(argv: list[str]) -> int:
 
 
 def _os_message(e: OSError) -> str:
-    where = f" {e.filename}" if e.filename else ""
-    return f"cannot write{where} ({e.strerror or e}); choose a writable --out"
+    """One line for a file-system error, with the fix where it is the output folder's."""
+    where = f"{e.filename}: " if e.filename else ""
+    unwritable = e.errno in (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOTDIR, errno.EEXIST, errno.EISDIR)
+    return f"{where}{e.strerror or e}" + ("; choose a writable --out" if unwritable else "")
 
 
 def _sweep(argv: list[str]) -> int:

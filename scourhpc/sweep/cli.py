@@ -7,18 +7,21 @@ Exit codes: 0 all well; 1 some member did not complete (the sweep still ran the 
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from scourhpc.cli import one_line
 from scourhpc.sweep.spec import SweepError
 
 
 class _Parser(argparse.ArgumentParser):
     # usage errors exit 2 with one line, like bad sweep files
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise SweepError(f"{self.prog}: {message}")
+        # the callers prefix "scourhpc sweep: " / "scourhpc collect: " themselves
+        raise SweepError(f"{message}; see `{self.prog} --help`")
 
 
 def _sweep_parser() -> argparse.ArgumentParser:
@@ -89,7 +92,10 @@ def collect_main(argv: list[str]) -> int:
         ds = collect(args.rundirs, time_axis=args.time_axis, x=_x_grid(args, args.rundirs), params=args.param)
         path = write_netcdf(ds, args.out)
     except SweepError as e:
-        print(f"scourhpc collect: {e}", file=sys.stderr)
+        print(f"scourhpc collect: {one_line(str(e))}", file=sys.stderr)
+        return 2
+    except OSError as e:  # --out in a read-only place, a run directory that cannot be read
+        print(f"scourhpc collect: {_os_message(e)}", file=sys.stderr)
         return 2
     print(f"wrote {path}: {summary(ds)}")
     if ds.attrs.get("failed_members"):
@@ -101,12 +107,22 @@ def sweep_main(argv: list[str]) -> int:
     try:
         return _sweep(argv)
     except SweepError as e:
-        print(f"scourhpc sweep: {e}", file=sys.stderr)
+        print(f"scourhpc sweep: {one_line(str(e))}", file=sys.stderr)
+        return 2
+    except OSError as e:  # --out (or --collect-out) in a read-only place, a launcher that is not there
+        print(f"scourhpc sweep: {_os_message(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("scourhpc sweep: interrupted; completed members are kept, rerun the sweep to continue",
               file=sys.stderr)
         return 130
+
+
+def _os_message(e: OSError) -> str:
+    """One line for a file-system error, with the fix where it is the output folder's."""
+    where = f"{e.filename}: " if e.filename else ""
+    unwritable = e.errno in (errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOTDIR, errno.EEXIST, errno.EISDIR)
+    return f"{where}{e.strerror or e}" + ("; choose a writable --out" if unwritable else "")
 
 
 def _sweep(argv: list[str]) -> int:
@@ -201,7 +217,7 @@ def status_main(argv: list[str]) -> int:
     try:
         args = p.parse_args(argv)
     except SweepError as e:
-        print(e, file=sys.stderr)
+        print(f"scourhpc.sweep status: {one_line(str(e))}", file=sys.stderr)
         return 2
     ok = True
     for d in args.dirs:

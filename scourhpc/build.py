@@ -26,6 +26,9 @@ class Particles:
     mirror: np.ndarray | None = None  # (N, dim) wall particle -> its mirror point in the fluid (0 for fluid)
     yielded: np.ndarray | None = None  # (N,) yielded flags of a resumed run (None: all start yielded)
     anchor: np.ndarray | None = None  # (N,) plugs' path lengths to the walls of a resumed run (None: floating)
+    # (N,) pressures of a resumed run: the float32 values the integrator stored, which an equation of state
+    # evaluated again on the host need not reproduce to the bit (None: from the density)
+    pressure: np.ndarray | None = None
 
     @property
     def n(self) -> int:

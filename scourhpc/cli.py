@@ -1,4 +1,8 @@
-"""`scourhpc` command line (also `python -m scourhpc`). Exit codes: 0 ok, 1 failure, 2 bad input, 3 unstable."""
+"""`scourhpc` command line (also `python -m scourhpc`).
+
+Exit codes: 0 ok, 1 failure, 2 bad input, 3 unstable, 4 interrupted by a stop signal (SIGTERM, SIGUSR1, SIGINT)
+with a snapshot written and run.json `interrupted`: resumable with `scourhpc run SCENE --resume RUN`.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +16,7 @@ from pathlib import Path
 from scourhpc import __version__
 from scourhpc.scene import SceneError, apply_overrides, case_names, case_text, load_scene, load_scene_dict
 
-EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE = 0, 1, 2, 3
+EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE, EXIT_INTERRUPTED = 0, 1, 2, 3, 4
 MPI_ENV = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS", "SLURM_STEP_NUM_TASKS")
 
 
@@ -44,7 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--device", default="auto", help="auto | cpu | cuda | cuda:N")
     r.add_argument("--end-time", type=float)
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    r.add_argument("--resume", metavar="SNAPSHOT", help="start from a snapshot (.h5) or a run directory's last one")
+    r.add_argument("--resume", metavar="RUN", help="continue from a run directory's last snapshot (in that directory, "
+                   "unless --out says otherwise) or from a snapshot file (.h5)")
+    r.add_argument("--overwrite", action="store_true", help="replace the outputs of an earlier run in --out")
     r.add_argument("--no-progress", action="store_true")
     for name in ("sweep", "collect"):
         s = sub.add_parser(name, help=f"{name} parameter sweeps (see workflows/README.md)", add_help=False)
@@ -62,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as e:
         return int(e.code or 0)
+    args.argv = list(argv)
     try:
         if args.cmd == "cases":
             return cmd_cases(args)
@@ -172,11 +179,74 @@ def _under_mpi() -> bool:
     return any(os.environ.get(k) for k in MPI_ENV)
 
 
+def _resume_source(spec: str) -> tuple[Path, Path | None]:
+    """(snapshot file, run directory holding it or None) of --resume SPEC (a run directory or a snapshot)."""
+    from scourhpc.io import latest_snapshot
+
+    p = Path(spec)
+    if p.is_dir():
+        snap = latest_snapshot(p)
+        if snap is None:
+            raise SceneError(f"--resume {spec}: no particles/snap_*.h5 in that run directory")
+        return Path(snap), p
+    if not p.is_file():
+        raise SceneError(f"--resume {spec}: no such snapshot file or run directory")
+    return p, (p.parent.parent if p.parent.name == "particles" else None)
+
+
+def _resolved_raw(scene) -> dict:
+    """The scene as it runs (end time included; profile times past it dropped: the run skips them)."""
+    import copy
+
+    raw = copy.deepcopy(scene.raw)
+    raw.setdefault("scene", {})["end_time"] = scene.end_time
+    out = raw.get("output")
+    if isinstance(out, dict) and isinstance(out.get("profile_times"), list):
+        out["profile_times"] = [t for t in out["profile_times"] if t <= scene.end_time * (1 + 1e-12)]
+    return raw
+
+
+def plan_run(args, scene) -> tuple[Path, dict | None]:
+    """Where the run writes and what it resumes: (out, resume) with resume = {"snapshot", "time", "step",
+    "in_place", "particles"}. `--resume RUN` without --out continues in RUN itself. Bad input: SceneError."""
+    resume = None
+    src_dir = None
+    if args.resume:
+        from scourhpc.restart import particles_from_snapshot
+
+        snap, src_dir = _resume_source(args.resume)
+        particles, t0, step0 = particles_from_snapshot(snap, scene)
+        if not scene.end_time > t0 * (1 + 1e-12):
+            raise SceneError(f"--resume {args.resume}: the snapshot is at t = {t0:.6g} s, the run ends at "
+                             f"{scene.end_time:.6g} s; give --end-time after {t0:.6g} s to continue it")
+        resume = {"snapshot": str(snap.resolve()), "time": t0, "step": step0, "particles": particles}
+    if args.out:
+        out = Path(args.out)
+    elif src_dir is not None:
+        out = src_dir
+    else:
+        out = Path(f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if resume is not None:
+        resume["in_place"] = src_dir is not None and out.resolve() == src_dir.resolve()
+    return out, resume
+
+
+def prepare_out(args, scene, out: Path, resume: dict | None) -> None:
+    from scourhpc.lifecycle import prepare_run_dir
+
+    scene_file = Path(args.scene) if Path(args.scene).is_file() else None
+    prepare_run_dir(out, _resolved_raw(scene), scene_file, overwrite=args.overwrite,
+                    in_place=bool(resume and resume["in_place"]))
+
+
 def cmd_run(args) -> int:
     import warp as wp
 
+    from scourhpc.lifecycle import EXIT_INTERRUPTED, console_log, provenance
+
     wp.config.quiet = True
     wp.config.log_level = wp.LOG_WARNING  # no per-module load lines in users' logs
+    meta = provenance(args.argv)
     sets = list(args.set or [])
     if args.end_time is not None:
         if not args.end_time > 0:
@@ -188,29 +258,38 @@ def cmd_run(args) -> int:
     scene = load_scene(args.scene, sets)
     if args.end_time is not None:
         scene.end_time = args.end_time
-    out = Path(args.out or f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out, resume = plan_run(args, scene)
     if _under_mpi():
         from scourhpc.parallel.run import run_parallel
 
-        return run_parallel(scene, args, out)
+        return run_parallel(scene, args, out, resume=resume, meta=meta)
+    prepare_out(args, scene, out, resume)
+    with console_log(out / "run.log"):
+        return _run_serial(args, scene, out, resume, meta, EXIT_INTERRUPTED)
+
+
+def _run_serial(args, scene, out: Path, resume: dict | None, meta: dict, exit_interrupted: int) -> int:
     device = pick_device(args.device)
     from scourhpc.solver import Solver
 
-    particles = None
-    start_time = 0.0
-    if args.resume:
-        from scourhpc.restart import particles_from_snapshot
-
-        particles, start_time, _ = particles_from_snapshot(args.resume, scene)
-    solver = Solver(scene, device, particles=particles)
-    solver.time = start_time
+    solver = Solver(scene, device, particles=resume["particles"] if resume else None)
+    if resume:
+        solver.time, solver.step_count = resume["time"], resume["step"]  # steps count on across a resume
+        resume = {k: v for k, v in resume.items() if k != "particles"}
     print(f"scourhpc {__version__}: {scene.name} on {device}, {solver.state.n} particles -> {out}", file=sys.stderr)
     try:
-        info = solver.run(out, progress=not args.no_progress)
+        info = solver.run(out, progress=not args.no_progress, meta=meta, resume=resume)
     except KeyboardInterrupt:
-        return _die("interrupted; run.json says failed, last snapshot kept", EXIT_FAIL)
+        return _die("interrupted at once (second Ctrl-C); run.json says failed, the last snapshot is kept", EXIT_FAIL)
+    except OSError as e:  # a snapshot or output that could not be written: the message names the file
+        return _die(f"{e} (run.json marked failed; earlier outputs are intact)", EXIT_FAIL)
     except Exception as e:  # unexpected: keep the one-line message, the run.json already says failed
         return _die(f"{type(e).__name__}: {e} (run.json marked failed)", EXIT_FAIL)
+    return report(info, out, args, exit_interrupted)
+
+
+def report(info: dict, out: Path, args, exit_interrupted: int, ranks: str = "") -> int:
+    """The closing lines of a run and its exit code (serial and MPI rank 0)."""
     if info["status"] == "unstable":
         d = info.get("diagnostic", {})
         print(f"scourhpc: unstable at step {d.get('step')} t = {d.get('time')}: {d.get('message')}", file=sys.stderr)
@@ -218,6 +297,12 @@ def cmd_run(args) -> int:
             print(f"  particle {w}", file=sys.stderr)
         print(f"outputs in {out} (last good state in particles/)", file=sys.stderr)
         return EXIT_UNSTABLE
-    print(f"completed: {info['steps']} steps, t = {info['simulated_time']:.4g} s, wall {info['wall_time']:.1f} s; "
-          f"outputs in {out}/ (gauges.nc, particles/, run.json)")
+    if info["status"] == "interrupted":
+        i = info["interrupted"]
+        print(f"scourhpc: interrupted by {i['signal']} at step {i['step']}, t = {i['simulated_time']:.6g} s: "
+              f"snapshot {i['snapshot']}; continue with: scourhpc run {out / 'scene.toml'} --resume {out}",
+              file=sys.stderr)
+        return exit_interrupted
+    print(f"completed: {info['steps']} steps, t = {info['simulated_time']:.4g} s, wall {info['wall_time']:.1f} s"
+          f"{ranks}; outputs in {out}/ (gauges.nc, particles/, run.json)")
     return EXIT_OK

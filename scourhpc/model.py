@@ -184,7 +184,7 @@ class State:
         u = np.zeros((n, 3))
         u[:, :dim] = p.velocity
         rel = x - m.origin
-        pres = m.table.pressure(p.density, p.phase)
+        pres = m.table.pressure(p.density, p.phase) if p.pressure is None else np.asarray(p.pressure)
         self.posd.assign(np.pad(x, ((0, self.capacity - n), (0, 0))))
         self.rhod.assign(np.pad(np.asarray(p.density, np.float64), (0, self.capacity - n)))
         self.pos.assign(np.pad(np.c_[rel, p.density].astype(np.float32), ((0, self.capacity - n), (0, 0))))

@@ -11,6 +11,7 @@ Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa wher
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import warp as wp
@@ -108,6 +109,7 @@ class Recorders:
         s = model.scene
         self.model = model
         self.write = write
+        self.run_dir = os.fspath(run_dir)
         self.gauge_cols = Columns(model, np.array([g.position for g in s.gauges]).reshape(-1, s.dim - 1))
         self.probes = Sampler(model, np.array([p.position for p in s.probes]).reshape(-1, s.dim))
         self.front_out = wp.zeros(1, dtype=float, device=model.device)
@@ -171,6 +173,36 @@ class Recorders:
         if self.profiles is not None:
             self.profiles.append(t, bed.reshape(ns, -1), surf.reshape(ns, -1))
 
+    def continue_from(self, t: float) -> tuple[float | None, float | None]:
+        """A run continued in place: take back the samples its gauges.nc and profiles.nc hold up to time t (later
+        ones belong to a history being replaced). Returns the last gauge and profile times kept (None: none);
+        every rank reads them, so every rank books the same timetable (only rank 0 keeps the samples)."""
+        import xarray as xr
+
+        eps = 1e-9 * max(1.0, abs(t))
+        last: list[float | None] = [None, None]
+        for k, (name, w) in enumerate((("gauges.nc", self.gauges), ("profiles.nc", self.profiles))):
+            path = os.path.join(self.run_dir, name)
+            if not os.path.exists(path):
+                continue
+            with xr.open_dataset(path) as ds:
+                keep = ds["time"].values <= t + eps
+                times = ds["time"].values[keep].astype(np.float64)
+                if w is not None and k == 0:
+                    n_t = len(times)
+                    lv = ds["water_level"].values[keep] if "water_level" in ds else np.zeros((n_t, 0))
+                    pr = ds["pressure"].values[keep] if "pressure" in ds else np.zeros((n_t, 0))
+                    fr = ds["front_position"].values[keep] if "front_position" in ds else np.full(n_t, np.nan)
+                    for j, tj in enumerate(times):
+                        w.append(float(tj), lv[j], pr[j], float(fr[j]))
+                elif w is not None:
+                    bed, surf = ds["bed_level"].values[keep], ds["free_surface"].values[keep]
+                    for j, tj in enumerate(times):
+                        w.append(float(tj), bed[j], surf[j])
+            if len(times):
+                last[k] = float(times[-1])
+        return last[0], last[1]
+
     def flush(self) -> None:
         if self.gauges is not None:
             self.gauges.flush()
@@ -190,6 +222,14 @@ class OutputSchedule:
         self.last = {"gauge": -math.inf, "snapshot": -math.inf}
         # a resumed run (start > 0) records from its start on: earlier profile times belong to the run it resumes
         self.profile_times = sorted(t for t in out.profile_times if t + self.eps >= start)
+
+    def book(self, kind: str, t: float) -> None:
+        """Record that `kind` was written at t already (a run continued in place: by the run it continues)."""
+        self.last[kind] = t
+        self.next[kind] = (math.floor(t / self.interval[kind] + 1e-6) + 1) * self.interval[kind]
+
+    def drop_profiles_until(self, t: float) -> None:
+        self.profile_times = [p for p in self.profile_times if p > t + self.eps]
 
     def next_time(self) -> float:
         """The next time the loop must land on (the step's dt is capped to reach it)."""

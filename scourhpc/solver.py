@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -21,10 +22,11 @@ import numpy as np
 import warp as wp
 
 from scourhpc.build import build_particles
-from scourhpc.io import Progress, RunInfo, versions, write_snapshot
+from scourhpc.io import Progress, RunInfo, latest_snapshot, prune_after, versions, write_snapshot
 from scourhpc.kernels.integrate import corrector, predictor
 from scourhpc.kernels.neighbours import CellList
 from scourhpc.kernels.reduce import DT_CODES, REDUCE_THREADS, max_force, select_dt
+from scourhpc.lifecycle import StopFlag, signal_name, stop_signals, utc_now
 from scourhpc.model import Model, State
 from scourhpc.monitor import Monitor, Unstable
 from scourhpc.plan import plan_flags
@@ -288,8 +290,15 @@ class Solver:
         return self.monitor.check(final=final)
 
     def _inject_fault(self) -> None:
-        """Test hook (SCOURHPC_FAULT=nan:STEP:ID): plant a NaN velocity in particle ID at step STEP."""
-        kind, step, pid = self._fault
+        """Test hooks: SCOURHPC_FAULT=nan:STEP:ID plants a NaN velocity in particle ID at step STEP;
+        SCOURHPC_FAULT=signal:STEP:RANK[:SIGNAL] sends this process SIGNAL (default SIGTERM) at step STEP, on MPI
+        rank RANK only (0 in a serial run): a stop signal that reaches one rank."""
+        kind, step, pid, *rest = self._fault
+        if kind == "signal":
+            comm = getattr(self, "comm", None)
+            if self.step_count == step and (comm.rank if comm is not None else 0) == pid:
+                os.kill(os.getpid(), getattr(signal, rest[0] if rest else "SIGTERM"))
+            return
         if kind == "nan" and self.step_count == step:
             st = self.state
             ids = st.id.numpy()[: st.n]
@@ -304,10 +313,22 @@ class Solver:
         ph = self.particles.phase
         return {name: int(np.sum(ph == k)) for k, name in enumerate(self.model.table.names)}
 
-    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True) -> dict:
-        """Run to `end_time`, writing the run directory; returns the final run.json content."""
+    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True,
+            meta: dict | None = None, resume: dict | None = None) -> dict:
+        """Run to `end_time`, writing the run directory; returns the final run.json content. `meta`: extra
+        run.json entries (provenance); `resume`: {"snapshot", "time", "step", "in_place"} of a resumed run (the
+        caller has loaded its particles, time and step). A stop signal ends the run after the current step with
+        a snapshot and status 'interrupted' (lifecycle.py)."""
+        with stop_signals() as flag:
+            return self._run(Path(run_dir), end_time, progress, meta or {}, resume, flag)
+
+    def stop_requested(self, flag: StopFlag) -> int:
+        """The signal that asks this run to stop after the current step (0: none); collective under MPI."""
+        return flag.signum
+
+    def _run(self, run_dir: Path, end_time: float | None, progress: bool, meta: dict, resume: dict | None,
+             flag: StopFlag) -> dict:
         s = self.scene
-        run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
         end = s.end_time if end_time is None else end_time
         info = RunInfo(run_dir, {
@@ -316,14 +337,14 @@ class Solver:
             "effects": [{"name": e.name, "reason": e.reason} for e in self.model.effects],
             "plan": plan_flags(self.model.plan), "dx": s.dx, "h": s.h, "c0": dict(zip(self.model.table.names,
                                                                                        self.model.table.c0.tolist())),
-            "status": "running", "end_time": end})
+            "status": "running", "end_time": end, **meta, **_resume_meta(resume, self)})
         info.write()
         rec = Recorders(self.model, run_dir)
-        sched = OutputSchedule(s.output, end, start=self.time)
+        sched = _schedule(s, end, self.time, rec, resume, run_dir)
         shift_log: list[dict] = []
         bar = Progress(end, enabled=progress, log_interval_s=s.output.log_interval)
         wall0 = time.perf_counter()
-        status, diag = "completed", None
+        status, diag, stop = "completed", None, 0
         mass0 = self._mass_by_phase()
 
         def record(final: bool = False) -> None:
@@ -347,7 +368,7 @@ class Solver:
             record()
             self.monitor.save_good()  # the initial state is the first good one
             every = s.stability.check_every
-            next_check = every
+            next_check = (self.step_count // every + 1) * every  # a resumed run checks at the same steps
             while self.time < end * (1 - 1e-12):
                 nxt = sched.next_time()
                 pairs = self.device_pairs(nxt, next_check - self.step_count)
@@ -362,14 +383,20 @@ class Solver:
                     self.neighbours()  # recorders search cells of the current positions
                     record()
                 bar.update(self.time, self.dt, self.step_count)
-            self.check_stable(final=True)
+                stop = self.stop_requested(flag)
+                if stop:
+                    status = "interrupted"
+                    break
+            else:
+                self.check_stable(final=True)  # not at an interrupt: the final check may remove outflow
         except Unstable as e:
             status, diag = "unstable", e.diagnostic
             snap = self.monitor.write_last_good(run_dir)
             diag["last_good_snapshot"] = snap
-        except BaseException:
+        except BaseException as e:
             info.update(status="failed", steps=self.step_count, simulated_time=self.time,
-                        wall_time=time.perf_counter() - wall0)
+                        wall_time=time.perf_counter() - wall0, finished_utc=utc_now(),
+                        error=f"{type(e).__name__}: {e}")
             info.write()
             bar.close("failed")
             raise
@@ -378,6 +405,13 @@ class Solver:
         if status == "completed":
             self.neighbours()
             record(final=True)
+        elif status == "interrupted":
+            # the state as the uninterrupted run has it after this step (same order too: the next step's sort
+            # starts from it), so a resume continues bit for bit; no gauge sample, the schedule has none here
+            snap = self.write_snapshot(run_dir) if sched.last["snapshot"] != self.time else None
+            info.update(interrupted={"signal": signal_name(stop), "utc": flag.utc or utc_now(),
+                                     "step": self.step_count, "simulated_time": self.time,
+                                     "snapshot": snap or latest_snapshot(run_dir)})
         rec.flush()
         mass1 = self._mass_by_phase()
         info.update(status=status, steps=self.step_count, simulated_time=self.time,
@@ -385,7 +419,8 @@ class Solver:
                     mass_initial=mass0, mass_final=mass1, outflow=dict(self.monitor.removed),
                     outflow_mass=dict(self.monitor.removed_mass),
                     diagnostics=self.diagnostics() if diag is None else None,
-                    particle_steps_per_second=self.state.n * self.step_count / max(time.perf_counter() - wall0, 1e-9))
+                    particle_steps_per_second=self.state.n * (self.step_count - info.data.get("start_step", 0))
+                    / max(time.perf_counter() - wall0, 1e-9), finished_utc=utc_now())
         if diag is not None:
             info.update(diagnostic=diag)
         info.write()
@@ -404,8 +439,35 @@ class Solver:
                               phase_names=self.model.table.names, fields=h)
 
 
+def _resume_meta(resume: dict | None, solver) -> dict:
+    """run.json entries of the run's start: its first step and time, and the snapshot it continues."""
+    out = {"start_step": int(solver.step_count), "start_time": float(solver.time)}
+    if resume:
+        out["resumed_from"] = {"snapshot": str(resume["snapshot"]), "time": float(resume["time"]),
+                               "step": int(resume["step"]), "in_place": bool(resume.get("in_place"))}
+    return out
+
+
+def _schedule(scene: Scene, end: float, start: float, rec: Recorders, resume: dict | None, run_dir: Path,
+              root: bool = True) -> OutputSchedule:
+    """The output timetable; a run continued in place takes back its gauges and profiles up to the snapshot and
+    records nothing twice (no gauge sample or snapshot at its start: the run it continues wrote them), so its
+    files equal those of the run that was never stopped."""
+    sched = OutputSchedule(scene.output, end, start=start)
+    if resume and resume.get("in_place"):
+        if root:
+            prune_after(run_dir, start)
+        tg, tp = rec.continue_from(start)
+        if tg is not None:
+            sched.book("gauge", tg)
+        if tp is not None:
+            sched.drop_profiles_until(tp)
+        sched.book("snapshot", start)
+    return sched
+
+
 def _parse_fault(spec: str):
     if not spec:
         return None
-    kind, step, pid = spec.split(":")
-    return kind, int(step), int(pid)
+    kind, step, pid, *rest = spec.split(":")
+    return kind, int(step), int(pid), *rest

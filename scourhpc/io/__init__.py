@@ -5,7 +5,7 @@ from scourhpc.io.gauges import GaugeWriter
 from scourhpc.io.profiles import ProfileWriter
 from scourhpc.io.progress import Progress
 from scourhpc.io.runinfo import RUN_JSON, STATUSES, RunInfo, versions
-from scourhpc.io.snapshots import latest_snapshot, read_snapshot, write_snapshot, write_xdmf
+from scourhpc.io.snapshots import SnapshotError, latest_snapshot, prune_after, read_snapshot, write_snapshot, write_xdmf
 
 __all__ = [
     "RUN_JSON",
@@ -14,8 +14,10 @@ __all__ = [
     "ProfileWriter",
     "Progress",
     "RunInfo",
+    "SnapshotError",
     "atomic_write",
     "latest_snapshot",
+    "prune_after",
     "read_snapshot",
     "to_jsonable",
     "versions",

@@ -15,7 +15,7 @@ from typing import Any
 from scourhpc.io.atomic import write_json_atomic
 
 RUN_JSON = "run.json"
-STATUSES = ("running", "completed", "failed", "unstable")
+STATUSES = ("running", "completed", "failed", "unstable", "interrupted")  # interrupted: resumable
 # Keys the solver fills in; present from the start so a crashed run still documents what it was.
 REQUIRED_KEYS = (
     "status",

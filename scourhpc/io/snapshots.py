@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -18,6 +19,13 @@ XDMF_NAME = "particles.xdmf"
 _SNAP_RE = re.compile(r"^snap_(\d{6,})\.h5$")
 # HDF5 has no portable bool; store uint8 (ParaView can colour by it) and mark it so reading restores bool.
 _BOOL_MARK = "scourhpc_dtype"
+# test hook: SCOURHPC_FAULT_SNAPSHOT=K makes the write of snapshot index K fail with EIO half-way (what a full or
+# failing disk does), so the tests can check that every earlier file survives and the message names the path
+FAULT_ENV = "SCOURHPC_FAULT_SNAPSHOT"
+
+
+class SnapshotError(OSError):
+    """A snapshot could not be written; the message names the file (earlier outputs are left as they were)."""
 
 
 @dataclass(frozen=True)
@@ -99,23 +107,42 @@ def write_snapshot(
     snaps = _indexed_snapshots(pdir)
     index = snaps[-1][0] + 1 if snaps else 0
     path = pdir / f"snap_{index:06d}.h5"
-    with atomic_write(path) as tmp, h5py.File(tmp, "w") as f:
-        for name, value in fields.items():
-            arr = np.ascontiguousarray(value)
-            if arr.dtype == np.bool_:
-                ds = f.create_dataset(name, data=arr.astype(np.uint8))
-                ds.attrs[_BOOL_MARK] = "bool"
-            else:
-                f.create_dataset(name, data=arr)
-        f.attrs["time"] = float(time)
-        f.attrs["step"] = int(step)
-        f.attrs["dx"] = float(dx)
-        f.attrs["h"] = float(h)
-        f.attrs["dim"] = int(dim)
-        f.attrs["n_particles"] = int(n)
-        f.attrs["phase_names"] = np.array([str(p) for p in phase_names], dtype=h5py.string_dtype())
-    write_xdmf(run_dir)
+    try:
+        with atomic_write(path) as tmp, h5py.File(tmp, "w") as f:
+            for name, value in fields.items():
+                arr = np.ascontiguousarray(value)
+                if arr.dtype == np.bool_:
+                    ds = f.create_dataset(name, data=arr.astype(np.uint8))
+                    ds.attrs[_BOOL_MARK] = "bool"
+                else:
+                    f.create_dataset(name, data=arr)
+            if os.environ.get(FAULT_ENV, "") == str(index):
+                raise OSError(errno.EIO, os.strerror(errno.EIO) + f" (injected by {FAULT_ENV})")
+            f.attrs["time"] = float(time)
+            f.attrs["step"] = int(step)
+            f.attrs["dx"] = float(dx)
+            f.attrs["h"] = float(h)
+            f.attrs["dim"] = int(dim)
+            f.attrs["n_particles"] = int(n)
+            f.attrs["phase_names"] = np.array([str(p) for p in phase_names], dtype=h5py.string_dtype())
+        write_xdmf(run_dir)
+    except OSError as e:  # the temporary is gone (atomic_write); say which output failed, not the temporary
+        why = e.strerror or str(e)
+        raise SnapshotError(e.errno or errno.EIO, f"could not write the snapshot {path}: {why}") from e
     return str(path)
+
+
+def prune_after(run_dir: str | os.PathLike[str], t: float, eps: float = 1e-12) -> list[str]:
+    """Remove the snapshots later than simulated time `t` and rewrite the XDMF (a run continued in place from an
+    earlier snapshot replaces the future it had: two histories in one series would garble it)."""
+    gone = []
+    for _, path in _indexed_snapshots(_particles_dir(run_dir)):
+        if _grid_of(path).time > t + eps * max(1.0, abs(t)):
+            path.unlink()
+            gone.append(str(path))
+    if gone:
+        write_xdmf(run_dir)
+    return gone
 
 
 def read_snapshot(path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], dict[str, object]]:

@@ -1,7 +1,7 @@
 """`scourhpc run` under mpiexec: one rank per slab, one GPU per rank, one run directory written by rank 0.
 
-Exit codes as in the serial CLI (0 ok, 2 bad input, 3 unstable, 1 failure), the same on every rank. A failure
-on any rank ends the whole job promptly: the failing rank tells the others through the error channel
+Exit codes as in the serial CLI (0 ok, 2 bad input, 3 unstable, 4 interrupted, 1 failure), the same on every
+rank. A failure on any rank ends the whole job promptly: the failing rank tells the others through the error channel
 (comm.py), rank 0 marks run.json failed with the message and calls MPI_Abort; should rank 0 not answer
 within ACK_TIMEOUT_S, the failing rank aborts the job itself.
 """
@@ -27,13 +27,14 @@ def _err(msg: str) -> None:
     print(f"scourhpc: error: {msg}", file=sys.stderr, flush=True)
 
 
-def run_parallel(scene: Scene, args: argparse.Namespace, out: Path) -> int:
+def run_parallel(scene: Scene, args: argparse.Namespace, out: Path, resume: dict | None = None,
+                 meta: dict | None = None) -> int:
     try:
         from mpi4py import MPI  # noqa: F401
     except ImportError:
         _err("launched under MPI but mpi4py is not installed; pip install mpi4py (and an MPI, e.g. mpich)")
         return EXIT_FAIL
-    from scourhpc.parallel.comm import Comm, RemoteFailure
+    from scourhpc.parallel.comm import Comm
 
     comm = Comm()
     solver = None
@@ -45,14 +46,15 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path) -> int:
         from scourhpc.parallel.solver import ParallelSolver
 
         cfg = ParallelConfig.from_env()
-        device = pick_device(args.device, comm.local_rank)
-        particles, start_time = None, 0.0
-        if getattr(args, "resume", None):
-            from scourhpc.restart import particles_from_snapshot
+        if comm.rank == 0:  # the run directory is rank 0's: refuse, clear or continue it before any rank writes
+            from scourhpc.cli import prepare_out
 
-            particles, start_time, _ = particles_from_snapshot(args.resume, scene)
-        solver = ParallelSolver(scene, device, comm, particles=particles, config=cfg)
-        solver.time = start_time
+            prepare_out(args, scene, out, resume)
+        device = pick_device(args.device, comm.local_rank)
+        solver = ParallelSolver(scene, device, comm, particles=resume["particles"] if resume else None, config=cfg)
+        if resume:
+            solver.time, solver.step_count = resume["time"], resume["step"]  # steps count on across a resume
+            resume = {k: v for k, v in resume.items() if k != "particles"}
     except SceneError as e:
         code, msg = EXIT_INPUT, str(e)
     except Exception as e:
@@ -67,11 +69,21 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path) -> int:
                     _err(m if len(votes) == 1 or all(v == votes[0] for v in votes) else f"rank {r}: {m}")
         return max(c for c, _ in votes)
 
+    from scourhpc.lifecycle import console_log
+
+    with console_log(out / "run.log" if comm.rank == 0 else None):
+        return _run(solver, comm, scene, args, out, resume, meta)
+
+
+def _run(solver, comm, scene: Scene, args: argparse.Namespace, out: Path, resume: dict | None,
+         meta: dict | None) -> int:
+    from scourhpc.parallel.comm import RemoteFailure
+
     if comm.rank == 0:
         print(f"scourhpc {__version__}: {scene.name} on {comm.size} ranks ({solver.device} on rank 0), "
               f"{solver.n_global} particles -> {out}", file=sys.stderr, flush=True)
     try:
-        info = solver.run(out, progress=not args.no_progress)
+        info = solver.run(out, progress=not args.no_progress, meta=dict(meta or {}, ranks=comm.size), resume=resume)
     except RemoteFailure as e:
         if comm.rank == 0:
             _err(f"rank {e.rank}: {e.message} (run.json marked failed)")
@@ -93,16 +105,9 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path) -> int:
         time.sleep(STDIO_DRAIN_S)
         comm.abort(EXIT_FAIL)
         return EXIT_FAIL
-    if info["status"] == "unstable":
-        if comm.rank == 0:
-            d = info.get("diagnostic", {})
-            print(f"scourhpc: unstable at step {d.get('step')} t = {d.get('time')}: {d.get('message')}",
-                  file=sys.stderr)
-            for w in d.get("worst", [])[:5]:
-                print(f"  particle {w}", file=sys.stderr)
-            print(f"outputs in {out} (last good state in particles/)", file=sys.stderr)
-        return EXIT_UNSTABLE
+    from scourhpc.cli import report
+    from scourhpc.lifecycle import EXIT_INTERRUPTED
+
     if comm.rank == 0:
-        print(f"completed: {info['steps']} steps, t = {info['simulated_time']:.4g} s, wall {info['wall_time']:.1f} s "
-              f"on {comm.size} ranks; outputs in {out}/ (gauges.nc, particles/, run.json)")
-    return EXIT_OK
+        return report(info, out, args, EXIT_INTERRUPTED, ranks=f" on {comm.size} ranks")
+    return {"unstable": EXIT_UNSTABLE, "interrupted": EXIT_INTERRUPTED}.get(info["status"], EXIT_OK)

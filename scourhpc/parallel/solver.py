@@ -54,8 +54,9 @@ import numpy as np
 import warp as wp
 
 from scourhpc.build import Particles, build_particles
-from scourhpc.io import Progress, RunInfo, versions, write_snapshot
+from scourhpc.io import Progress, RunInfo, latest_snapshot, versions, write_snapshot
 from scourhpc.kernels.neighbours import CellList, gather
+from scourhpc.lifecycle import STOP, signal_name, stop_signals, utc_now
 from scourhpc.model import State
 from scourhpc.parallel import decomp
 from scourhpc.parallel.buffers import Buffers
@@ -77,9 +78,8 @@ from scourhpc.parallel.monitor import ParallelMonitor
 from scourhpc.parallel.overlap import OverlapBand
 from scourhpc.phases import build_table
 from scourhpc.plan import plan_flags
-from scourhpc.recorders import OutputSchedule
 from scourhpc.scene import AXES, Scene, SceneError
-from scourhpc.solver import PassTimer, Solver, Unstable
+from scourhpc.solver import PassTimer, Solver, Unstable, _resume_meta, _schedule
 
 KNOWN_PASSES = {"stress", "rates"}  # the pipeline whose halo refresh points the exchange mode knows
 # stress-pass outputs that a later pass may read from neighbours (absent effects have 1-element placeholders)
@@ -463,8 +463,10 @@ class ParallelSolver(Migration, OverlapBand, Solver):
         dt = super().compute_dt(t_cap)
         code = DT_LIMITS.index(self.dt_limit) if self.dt_limit in DT_LIMITS else len(DT_LIMITS)
         with self._wall("allreduce"):
-            # (dt, limit, non-finite flag) of every rank: one collective for all three
-            both = self.comm.allgather([dt, code, float(self.bad_state)])
+            # (dt, limit, non-finite flag, stop signal) of every rank: one collective for all four; a stop signal
+            # that reached any rank (mpiexec may forward it to rank 0 only) stops every rank after this step
+            both = self.comm.allgather([dt, code, float(self.bad_state), float(STOP.signum)])
+        self._stop_all = int(both[:, 3].max())
         if np.any(both[:, 2] > 0):
             self.monitor.check(final=True)  # collective: every rank gets here and raises the same non_finite
         k = int(np.argmin(both[:, 0]))
@@ -484,6 +486,10 @@ class ParallelSolver(Migration, OverlapBand, Solver):
         if every and self.comm.size > 1 and self.step_count % every == 0:
             self.balance()
         return dt
+
+    def stop_requested(self, flag) -> int:
+        """The stop signal as every rank saw it in this step's dt collective: the same answer on every rank."""
+        return getattr(self, "_stop_all", 0)
 
     # ------------------------------------------------------------------------------------- global views
     def check_stable(self, final: bool = False) -> dict[str, float]:
@@ -523,10 +529,15 @@ class ParallelSolver(Migration, OverlapBand, Solver):
                                   phase_names=self.model.table.names, fields=h)
 
     # -------------------------------------------------------------------------------------------- a run
-    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True,  # noqa: C901
-            monitor_every: int = 20) -> dict:
+    def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True,  # type: ignore[override]
+            monitor_every: int = 20, meta: dict | None = None, resume: dict | None = None) -> dict:
         """The serial loop, made collective: every rank takes the same decisions (same t, same global dt),
-        rank 0 alone writes files."""
+        rank 0 alone writes files. A stop signal on any rank stops all after the same step (stop_requested)."""
+        with stop_signals() as flag:
+            return self._run_parallel(Path(run_dir), end_time, progress, meta or {}, resume, flag)
+
+    def _run_parallel(self, run_dir: Path, end_time: float | None, progress: bool,  # noqa: C901
+                      meta: dict, resume: dict | None, flag) -> dict:
         from scourhpc.parallel.recorders import ParallelRecorders
 
         s, comm = self.scene, self.comm
@@ -542,7 +553,7 @@ class ParallelSolver(Migration, OverlapBand, Solver):
             "effects": [{"name": e.name, "reason": e.reason} for e in self.model.effects],
             "plan": plan_flags(self.model.plan), "dx": s.dx, "h": s.h, "c0": dict(zip(self.model.table.names,
                                                                                        self.model.table.c0.tolist())),
-            "status": "running", "end_time": end,
+            "status": "running", "end_time": end, **meta, **_resume_meta(resume, self),
             "decomposition": {"axis": AXES[self.axis], "init": self.cfg.init, "cuts_initial": self.cuts.tolist(),
                               "halo_width": self.width, "halo_mirror_reach": self.mirror_reach,
                               "halo_mode": self.halo_mode,
@@ -554,11 +565,12 @@ class ParallelSolver(Migration, OverlapBand, Solver):
         write = info.write if self.root else (lambda: None)
         write()
         rec = ParallelRecorders(self.model, run_dir, self)
-        sched = OutputSchedule(s.output, end, start=self.time)
+        sched = _schedule(s, end, self.time, rec, resume, run_dir, root=self.root)
         shift_log: list[dict] = []
         bar = Progress(end, enabled=progress and self.root, log_interval_s=s.output.log_interval)
         wall0 = time.perf_counter()
-        status, diag = "completed", None
+        status, diag, stop = "completed", None, 0
+        self._stop_all = 0
         mass0 = self._mass_by_phase()
 
         def record(final: bool = False) -> None:
@@ -592,7 +604,12 @@ class ParallelSolver(Migration, OverlapBand, Solver):
                     self.neighbours()
                     record()
                 bar.update(self.time, self.dt, self.step_count)
-            self.check_stable(final=True)
+                stop = self.stop_requested(flag)
+                if stop:
+                    status = "interrupted"
+                    break
+            else:
+                self.check_stable(final=True)
         except Unstable as e:
             if not getattr(e, "collective", False):
                 # raised by one rank alone (a serial check inside the step): the others are blocked in MPI, so
@@ -613,7 +630,8 @@ class ParallelSolver(Migration, OverlapBand, Solver):
             if self.root:
                 rank, msg = (e.rank, e.message) if isinstance(e, RemoteFailure) else (0, f"{type(e).__name__}: {e}")
                 info.update(status="failed", steps=self.step_count, simulated_time=self.time,
-                            wall_time=time.perf_counter() - wall0, error=msg, failed_rank=rank)
+                            wall_time=time.perf_counter() - wall0, error=msg, failed_rank=rank,
+                            finished_utc=utc_now())
                 info.write()
                 bar.close("failed")
             raise
@@ -622,6 +640,12 @@ class ParallelSolver(Migration, OverlapBand, Solver):
         if status == "completed":
             self.neighbours()
             record(final=True)
+        elif status == "interrupted":  # after a step: compact (migrated), every rank here (serial solver's note)
+            snap = self.write_snapshot(run_dir) if sched.last["snapshot"] != self.time else None
+            if self.root:
+                info.update(interrupted={"signal": signal_name(stop), "utc": flag.utc or utc_now(),
+                                         "step": self.step_count, "simulated_time": self.time,
+                                         "snapshot": snap or latest_snapshot(run_dir)})
         rec.flush()
         mass1 = self._mass_by_phase()
         wall = time.perf_counter() - wall0
@@ -638,7 +662,8 @@ class ParallelSolver(Migration, OverlapBand, Solver):
         info.update(status=status, steps=self.step_count, simulated_time=self.time, wall_time=wall,
                     time_per_pass=tmax, mass_initial=mass0, mass_final=mass1, outflow=dict(self.monitor.removed),
                     outflow_mass=dict(self.monitor.removed_mass), diagnostics=final_diag,
-                    particle_steps_per_second=self.n_global * self.step_count / max(wall, 1e-9))
+                    particle_steps_per_second=self.n_global * (self.step_count - info.data["start_step"])
+                    / max(wall, 1e-9), finished_utc=utc_now())
         info.data["decomposition"].update(
             cuts_final=self.cuts.tolist(), particles_per_rank_final=counts1,
             imbalance_final=decomp.imbalance(counts1), halo_particles_per_rank=[r["mean_halo"] for r in per_rank],

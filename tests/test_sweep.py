@@ -543,7 +543,7 @@ def test_batch_render_submit_and_tasks(tmp_path, monkeypatch, capsys, scheduler)
         assert r.returncode == 0, r.stderr
     want_launch = "srun" if scheduler == "slurm" else "mpirun -n 2"
     got = record.read_text().splitlines()
-    assert got == [f"{want_launch} {sys.executable} -m scourhpc run {m}/scene.toml --out {m} --device cuda"
+    assert got == [f"{want_launch} {sys.executable} -m scourhpc run {m}/scene.toml --out {m} --device cuda --overwrite"
                    for m in members]
     # a task whose member completed in the meantime does nothing
     write_run(Path(members[0]))

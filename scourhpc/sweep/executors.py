@@ -6,6 +6,7 @@ members were run. A member is skipped when members.run_status() says 'completed'
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shlex
@@ -24,6 +25,12 @@ from scourhpc.sweep.members import Prepared, atomic_write, run_status
 from scourhpc.sweep.spec import SweepError, SweepSpec
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]   # folder holding the scourhpc package
+# how long a member may take to end its step and write its snapshot after a stop signal before SIGKILL
+STOP_GRACE_S = float(os.environ.get("SCOURHPC_STOP_GRACE_S", "60"))
+# batch templates: the stop signal comes this long before the walltime (time for a step and a snapshot), and an
+# interrupted task resubmits itself at most this often
+WARN_S = 300
+MAX_RESUBMIT = 20
 
 
 def _now() -> str:
@@ -44,14 +51,25 @@ def find_mpiexec(explicit: str | None = None) -> str | None:
     return shutil.which("mpiexec") or shutil.which("mpirun")
 
 
-def run_command(member_dir: Path, device: str, python: str) -> list[str]:
-    """The `scourhpc run` command of one member (without the MPI launcher)."""
+def resumable(member_dir: Path, status: str | None = None) -> bool:
+    """Whether a member continues from its snapshot: a run stopped by a signal (walltime, the sweep's own
+    interrupt) that wrote one. Any other rerun starts clean (its outputs may be partial or stale)."""
+    from scourhpc.io import latest_snapshot
+
+    status = run_status(member_dir) if status is None else status
+    return status == "interrupted" and latest_snapshot(member_dir) is not None
+
+
+def run_command(member_dir: Path, device: str, python: str, resume: bool = False) -> list[str]:
+    """The `scourhpc run` command of one member (without the MPI launcher): it continues an interrupted run in
+    place (--resume) or replaces what an earlier attempt left (--overwrite; the sweep's own files stay)."""
     d = Path(member_dir).resolve()
-    return [python, "-m", "scourhpc", "run", str(d / "scene.toml"), "--out", str(d), "--device", device]
+    how = ["--resume", str(d)] if resume else ["--overwrite"]
+    return [python, "-m", "scourhpc", "run", str(d / "scene.toml"), "--out", str(d), "--device", device, *how]
 
 
 def local_command(p: Prepared, python: str, mpiexec: str | None) -> list[str]:
-    cmd = run_command(p.dir, p.member.device, python)
+    cmd = run_command(p.dir, p.member.device, python, resume=resumable(p.dir, p.previous))
     if p.member.ranks == 1:
         return cmd      # a singleton MPI process needs no launcher
     if mpiexec is None:
@@ -134,17 +152,19 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
         tail = f": {msg}" if msg else ""
         log(f"[{len(outcomes)}/{total}] {p.member.name}: {status} (exit {rc}, {elapsed:.1f} s){tail}")
 
-    # members run in their own sessions, so a SIGTERM to the sweep (scheduler, `timeout`, kill) must stop
-    # them explicitly: treat it like Ctrl-C
+    # members run in their own sessions, so a stop signal to the sweep (scheduler, walltime warning USR1,
+    # `timeout`, kill) must reach them explicitly: treat it like Ctrl-C, and pass it on (each member then ends
+    # its step, writes a snapshot and is resumed by the next sweep)
     def _term(signum, frame):
         raise KeyboardInterrupt
 
     try:
         old_term = signal.signal(signal.SIGTERM, _term)
+        old_usr1 = signal.signal(signal.SIGUSR1, _term)
         # also Ctrl-C explicitly: a sweep started from a background job inherits SIGINT ignored
         old_int = signal.signal(signal.SIGINT, _term)
     except ValueError:   # not the main thread: leave signals alone
-        old_term = old_int = None
+        old_term = old_int = old_usr1 = None
     try:
         while queue or running:
             while queue and len(running) < parallel:
@@ -174,16 +194,20 @@ def run_local(prepared: list[Prepared], *, parallel: int = 1, walltime_s: float 
                                                            f"exceeded, member stopped\n")
                     finish(p, proc, t0, attempt, "timeout")
     except KeyboardInterrupt:
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)   # a second signal must not cut the clean-up short
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for s in (signal.SIGTERM, signal.SIGINT, signal.SIGUSR1):  # a second signal must not cut the clean-up
+            signal.signal(s, signal.SIG_IGN)
+        for _, proc, _, _, _ in running.values():  # all at once: they write their snapshots side by side
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGTERM)
         for p, proc, t0, attempt, _ in running.values():
-            _kill_group(proc, grace_s=5.0)
+            _kill_group(proc, grace_s=STOP_GRACE_S)
             finish(p, proc, t0, attempt, "interrupted")
         raise
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
             signal.signal(signal.SIGINT, old_int)
+            signal.signal(signal.SIGUSR1, old_usr1)
     return outcomes
 
 
@@ -310,8 +334,9 @@ def render_batch(spec: SweepSpec, prepared: list[Prepared], out: Path, scheduler
             "setup": "\n".join(jobs.setup) if jobs.setup else "# (no setup lines: [jobs] setup = [...])",
             "sweep_dir": shlex.quote(str(out)),
         }
-        text = render(template, values)
         path = out / f"{scheduler}_array{suffix}.sh"
+        values.update(script=shlex.quote(str(path)), warn_s=str(WARN_S), max_resubmit=str(MAX_RESUBMIT))
+        text = render(template, values)
         atomic_write(path, text)
         path.chmod(0o755)
         scripts.append(BatchScript(path=path, members_file=members_file,

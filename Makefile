@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/scourhpc run dambreak2d --device cpu --out runs/dambreak2d --no-progress
+	$(BIN)/scourhpc run dambreak2d --device cpu --out runs/dambreak2d --overwrite --no-progress
 	@echo "outputs: runs/dambreak2d/ (gauges.nc, particles/particles.xdmf, run.json)"
 
 test: $(STAMP)

@@ -66,12 +66,13 @@ def rel_dev(a: np.ndarray, ref: np.ndarray) -> float:
     return float(np.max(np.abs(a - ref)) / max(float(np.max(np.abs(ref))), 1e-30)) if ref.size else 0.0
 
 
-def compare_runs(ref: Path, other: Path) -> dict[str, float]:
+def compare_runs(ref: Path, other: Path, skip: str | None = None) -> dict[str, float]:
     """Largest relative deviations of `other` from `ref` over every snapshot and gauges.nc; also checks that
-    every snapshot holds the same particles (ids, phases) at the same times."""
+    every snapshot holds the same particles (ids, phases) at the same times. `skip`: a snapshot of `other` off
+    the timetable (an interrupt's)."""
     import xarray as xr
 
-    sr, so = snapshots(ref), snapshots(other)
+    sr, so = snapshots(ref), [s for s in snapshots(other) if skip is None or s.name != Path(skip).name]
     assert len(sr) == len(so) >= 2, (sr, so)
     dev: dict[str, float] = {}
     for a, b in zip(sr, so):
@@ -487,3 +488,38 @@ def test_sediment_scene_matches_one_rank(tmp_path):
     fb, _ = by_id(snapshots(tmp_path / "n2")[-1])
     assert np.array_equal(fa["yielded"], fb["yielded"])
     assert np.max(np.abs(fa["concentration"] - fb["concentration"])) <= TOL
+
+
+@mpi
+@pytest.mark.mpi
+def test_two_ranks_resume_and_stop_signal_on_one_rank_are_bit_for_bit(tmp_path):
+    """Issue 24 on 2 ranks: a run to T/2 resumed in place towards T, stopped there by a SIGUSR1 that reaches
+    rank 1 alone at a random step (every rank stops after the same step: the stop is decided in the step's dt
+    collective), and resumed again, ends with the snapshots and gauges of the run straight to T, bit for bit;
+    the step numbers count on across both resumes."""
+    import random
+
+    coarse = ["dambreak2d", "--set", "scene.dx=0.006", "--set", "output.snapshot_interval=0.015"]
+    full, run = tmp_path / "full", tmp_path / "run"
+    r = mpirun(2, full, [*coarse, "--end-time", "0.03"])
+    assert r.returncode == 0, r.stderr
+    r = mpirun(2, run, [*coarse, "--end-time", "0.015"])
+    assert r.returncode == 0, r.stderr
+    n_half, n_full = run_json(run)["steps"], run_json(full)["steps"]
+    k = random.randrange(n_half + 1, n_full - 2)
+    r = mpirun(2, run, [*coarse, "--end-time", "0.03", "--resume", str(run)],
+               {"SCOURHPC_FAULT": f"signal:{k}:1:SIGUSR1"})
+    assert r.returncode == 4, r.stdout + r.stderr
+    i = run_json(run)
+    print(f"\nSIGUSR1 on rank 1 at step {k}: every rank stopped after step {i['interrupted']['step']}")
+    assert i["status"] == "interrupted" and i["interrupted"]["signal"] == "SIGUSR1"
+    assert k <= i["interrupted"]["step"] <= k + 1 and i["steps"] == i["interrupted"]["step"]
+    assert "interrupted by SIGUSR1" in r.stderr and "Traceback" not in r.stderr
+    r = mpirun(2, run, [str(run / "scene.toml"), "--resume", str(run)])
+    assert r.returncode == 0, r.stderr
+    assert run_json(run)["steps"] == n_full and run_json(run)["start_step"] == i["steps"]
+    fa, aa = by_id(snapshots(full)[-1])
+    fb, ab = by_id(snapshots(run)[-1])
+    assert aa["step"] == ab["step"] == n_full and aa["time"] == ab["time"]
+    assert sorted(fa) == sorted(fb) and all(np.array_equal(fa[name], fb[name]) for name in fa)
+    assert all(v == 0.0 for v in compare_runs(full, run, skip=i["interrupted"]["snapshot"]).values())

@@ -557,6 +557,80 @@ def test_batch_render_submit_and_tasks(tmp_path, monkeypatch, capsys, scheduler)
     assert r.returncode == 2 and "no member for array index 7" in r.stderr
 
 
+def test_local_member_resumes_only_an_interrupted_run_with_a_snapshot(tmp_path):
+    """Issue 24: a member stopped by a signal continues from its snapshot; any other rerun starts clean with
+    --overwrite (the member folder holds the sweep's own files, so a plain run would be refused)."""
+    from scourhpc.sweep.members import Member, Prepared
+
+    m = Member(name="a", params={}, index={}, sets={}, ranks=1, device="cpu")
+    d = tmp_path / "a"
+    for status in ("failed", "interrupted"):
+        write_run(d, status=status)
+        p = Prepared(member=m, dir=d, state="rerun", previous=status)
+        assert executors.local_command(p, "py", None)[-1] == "--overwrite"  # no snapshot to continue from
+    (d / "particles").mkdir()
+    (d / "particles" / "snap_000000.h5").write_bytes(b"")
+    assert executors.local_command(p, "py", None)[-2:] == ["--resume", str(d.resolve())]
+    p = Prepared(member=m, dir=d, state="pending", previous="missing")
+    assert executors.local_command(p, "py", None)[-1] == "--overwrite"
+
+
+@pytest.mark.parametrize("scheduler", ["slurm", "pbs"])
+def test_batch_task_passes_the_walltime_signal_on_and_resubmits(tmp_path, monkeypatch, capsys, scheduler):
+    """Issue 24: a task whose member was interrupted continues it (--resume); the stop signal the scheduler sends
+    the job script (Slurm: USR1 300 s before the walltime, asked for by --signal=B:USR1@300; PBS: the script's
+    own timer) reaches the run, which stops with exit 4; the task then resubmits itself and ends with 0."""
+    f = sweep_file(tmp_path, """
+        [sweep]
+        name = "wt"
+        base = "base.toml"
+        walltime = "0:30:00"
+        [parameters]
+        dx = [0.04]
+        """)
+    out = tmp_path / "out"
+    bindir, record = tmp_path / "bin", tmp_path / "record.txt"
+    submit, launcher = {"slurm": ("sbatch", "srun"), "pbs": ("qsub", "mpirun")}[scheduler]
+    _fake_tool(bindir, submit, record, stdout="1")
+    # a run that waits for the stop signal and then stops as scourhpc does
+    run = bindir / launcher
+    run.write_text(f"""#!/bin/bash
+printf '%s\\n' "{launcher} $*" >> {record}
+trap 'echo "got USR1" >> {record}; exit 4' USR1
+for i in $(seq 300); do sleep 0.1; done
+""")
+    run.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bindir}{os.pathsep}{os.environ['PATH']}")
+    assert sweep_main([str(f), "--out", str(out), "--executor", scheduler]) == 0
+    capsys.readouterr()
+    script = out / f"{scheduler}_array.sh"
+    text = script.read_text()
+    if scheduler == "slurm":
+        assert "#SBATCH --signal=B:USR1@300" in text.splitlines()
+    member = Path((out / "members.txt").read_text().split()[0])
+    write_run(member, status="interrupted")  # stopped at an earlier walltime, with a snapshot
+    (member / "particles").mkdir()
+    (member / "particles" / "snap_000003.h5").write_bytes(b"")
+    record.unlink()
+    index_var = {"slurm": "SLURM_ARRAY_TASK_ID", "pbs": "PBS_ARRAY_INDEX"}[scheduler]
+    p = subprocess.Popen(["bash", str(script)], env=dict(os.environ, **{index_var: "0"}), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    t0 = time.monotonic()
+    while not (record.exists() and launcher in record.read_text()):
+        assert time.monotonic() - t0 < 20 and p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    p.send_signal(signal.SIGUSR1)
+    stdout, stderr = p.communicate(timeout=30)
+    assert p.returncode == 0, stdout + stderr
+    lines = record.read_text().splitlines()
+    assert lines[0].startswith(f"{launcher} ") and lines[0].endswith(f"--resume {member}"), lines
+    assert lines[1] == "got USR1" and "resubmitted (1 of 20)" in stdout
+    if scheduler == "slurm":
+        assert lines[2] == f"sbatch --array=0 --export=ALL,SCOURHPC_RESUBMIT=1 {script}"
+    else:
+        assert lines[2] == "qsub -v SCOURHPC_TASK=0,SCOURHPC_RESUBMIT=1"
+
+
 def test_batch_without_scheduler_prints_command(tmp_path, monkeypatch, capsys):
     f = sweep_file(tmp_path, """
         [sweep]

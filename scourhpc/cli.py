@@ -242,11 +242,11 @@ def prepare_out(args, scene, out: Path, resume: dict | None) -> None:
 def cmd_run(args) -> int:
     import warp as wp
 
-    from scourhpc.lifecycle import EXIT_INTERRUPTED, console_log, provenance
+    from scourhpc.lifecycle import console_log, provenance
 
     wp.config.quiet = True
     wp.config.log_level = wp.LOG_WARNING  # no per-module load lines in users' logs
-    meta = provenance(args.argv)
+    meta = provenance(getattr(args, "argv", sys.argv[1:]))
     sets = list(args.set or [])
     if args.end_time is not None:
         if not args.end_time > 0:
@@ -263,13 +263,14 @@ def cmd_run(args) -> int:
         from scourhpc.parallel.run import run_parallel
 
         return run_parallel(scene, args, out, resume=resume, meta=meta)
+    device = pick_device(args.device)  # bad input is refused before the run directory is touched
     prepare_out(args, scene, out, resume)
     with console_log(out / "run.log"):
-        return _run_serial(args, scene, out, resume, meta, EXIT_INTERRUPTED)
+        return _run_serial(args, scene, out, resume, meta, device)
 
 
-def _run_serial(args, scene, out: Path, resume: dict | None, meta: dict, exit_interrupted: int) -> int:
-    device = pick_device(args.device)
+def _run_serial(args, scene, out: Path, resume: dict | None, meta: dict, device: str) -> int:
+    from scourhpc.lifecycle import EXIT_INTERRUPTED
     from scourhpc.solver import Solver
 
     solver = Solver(scene, device, particles=resume["particles"] if resume else None)
@@ -285,7 +286,7 @@ def _run_serial(args, scene, out: Path, resume: dict | None, meta: dict, exit_in
         return _die(f"{e} (run.json marked failed; earlier outputs are intact)", EXIT_FAIL)
     except Exception as e:  # unexpected: keep the one-line message, the run.json already says failed
         return _die(f"{type(e).__name__}: {e} (run.json marked failed)", EXIT_FAIL)
-    return report(info, out, args, exit_interrupted)
+    return report(info, out, args, EXIT_INTERRUPTED)
 
 
 def report(info: dict, out: Path, args, exit_interrupted: int, ranks: str = "") -> int:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import sys
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -455,8 +456,10 @@ def _schedule(scene: Scene, end: float, start: float, rec: Recorders, resume: di
     files equal those of the run that was never stopped."""
     sched = OutputSchedule(scene.output, end, start=start)
     if resume and resume.get("in_place"):
-        if root:
-            prune_after(run_dir, start)
+        gone = prune_after(run_dir, start) if root else []
+        if gone:
+            print(f"scourhpc: {len(gone)} snapshot(s) after t = {start:.6g} s removed: the run continues from "
+                  f"{resume['snapshot']}", file=sys.stderr)
         tg, tp = rec.continue_from(start)
         if tg is not None:
             sched.book("gauge", tg)

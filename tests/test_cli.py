@@ -57,7 +57,8 @@ def test_run_writes_contract_run_directory(tmp_path, shared):
              "--resume", str(out))
     assert r.returncode == 0, r.stderr
     info2 = json.loads((out2 / "run.json").read_text())
-    assert abs(info2["simulated_time"] - 0.015) < 1e-9 and info2["steps"] < info["steps"]
+    assert abs(info2["simulated_time"] - 0.015) < 1e-9
+    assert info2["start_step"] == info["steps"] < info2["steps"]  # step numbers go on across a resume (issue 24)
 
 
 def test_resume_at_another_resolution_is_refused(tmp_path):

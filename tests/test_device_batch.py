@@ -55,6 +55,7 @@ def test_segments_resume_within_and_across_machines(tmp_path):
     assert f"seg0 plain resume=--resume {tmp_path}/resume/{SCENE}_dx{DX}.h5" in log
     info = _run_json(b, 0)
     assert info["status"] == "completed" and abs(info["simulated_time"] - 0.012) < 1e-9
-    assert info["steps"] < _run_json(a, 0)["steps"] + _run_json(a, 1)["steps"]  # it did not start from t = 0
+    # it did not start from t = 0: its step numbers go on from the snapshot's (issue 24)
+    assert info["start_step"] == _run_json(a, 1)["steps"] and info["steps"] > info["start_step"]
     for name in (f"{SCENE}.tgz", f"{SCENE}_snaps.tgz", "gpu.txt", "log.txt"):
         assert (tmp_path / "out3" / name).is_file()

@@ -173,6 +173,17 @@ def test_out_is_never_mixed(tmp_path, capsys):
         assert err.count("\n") == 1 and "t = 0.004 s" in err and "--end-time after" in err, err
     assert main(["run", *COARSE, "--resume", str(out), "--end-time", "0.006", "--overwrite"]) == 2
     assert "exclude each other" in capsys.readouterr().err
+    # in place from an earlier snapshot: the later one (another history) goes, gauges are cut back to the
+    # snapshot (a second sample at 0.004 s would be refused as not increasing), and the rerun gives the same end
+    with h5py.File(snaps(out)[-1]) as f:
+        end = {k: f[k][()] for k in f}
+    assert main(["run", *COARSE, "--resume", str(snaps(out)[0]), "--end-time", "0.004"]) == 0
+    assert "1 snapshot(s) after t = 0 s removed" in capsys.readouterr().err
+    assert [s.name for s in snaps(out)] == first[:2]
+    with h5py.File(snaps(out)[-1]) as f:
+        assert all(np.array_equal(f[k][()], v) for k, v in end.items())
+    with xr.open_dataset(out / "gauges.nc") as g:
+        assert g["time"].values.tolist() == [0.0, pytest.approx(0.004)]
     # a folder holding only the scene to run
     d = tmp_path / "member"
     d.mkdir()

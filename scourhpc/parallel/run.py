@@ -46,11 +46,11 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path, resume: dict
         from scourhpc.parallel.solver import ParallelSolver
 
         cfg = ParallelConfig.from_env()
+        device = pick_device(args.device, comm.local_rank)
         if comm.rank == 0:  # the run directory is rank 0's: refuse, clear or continue it before any rank writes
             from scourhpc.cli import prepare_out
 
             prepare_out(args, scene, out, resume)
-        device = pick_device(args.device, comm.local_rank)
         solver = ParallelSolver(scene, device, comm, particles=resume["particles"] if resume else None, config=cfg)
         if resume:
             solver.time, solver.step_count = resume["time"], resume["step"]  # steps count on across a resume

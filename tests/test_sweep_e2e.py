@@ -114,3 +114,64 @@ def test_failing_member_is_reported(tmp_path, capsys):
     assert np.isnan(ds["front_position"].sel(mu=-1.0)).all()
     assert "viscosity" in (out / "mu=-1" / "stderr.log").read_text()
     assert os.path.getsize(out / "mu=-1" / "scene.toml") > 0
+
+
+STOPPED = """\
+[sweep]
+name = "stopped"
+base = "dambreak2d"
+device = "cpu"
+end_time = 0.06
+parallel = 1
+
+[set]
+"output.log_interval" = 0.05
+"output.snapshot_interval" = 0.03
+
+[parameters]
+dx = [0.008, 0.006]
+"""
+
+
+def test_stopped_sweep_resumes_its_partial_member(tmp_path, capsys):
+    """Issue 24: a SIGTERM to a local sweep reaches its running member, which ends its step with a snapshot
+    (run.json 'interrupted'); the next sweep skips the completed member, continues the interrupted one in place
+    from that snapshot, and collect holds each member once, on one time axis."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    f = tmp_path / "stopped.toml"
+    f.write_text(STOPPED)
+    out = tmp_path / "sweep"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.Popen([sys.executable, "-m", "scourhpc.sweep", "sweep", str(f), "--out", str(out)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = out / "dx=0.006" / "stderr.log"
+    deadline = time.monotonic() + 120
+    while not (log.exists() and "step=" in log.read_text()):  # the second member's time loop runs
+        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    first = json.loads((out / "dx=0.008" / "run.json").read_text())
+    info = json.loads((out / "dx=0.006" / "run.json").read_text())
+    assert first["status"] == "completed"
+    assert info["status"] == "interrupted" and info["interrupted"]["signal"] == "SIGTERM", info.get("status")
+    stopped_at = info["steps"]
+    assert sweep_main([str(f), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "1 to run" in printed and "rerun (was interrupted)" in printed
+    info = json.loads((out / "dx=0.006" / "run.json").read_text())
+    assert info["status"] == "completed" and info["resumed_from"]["in_place"]
+    assert info["start_step"] == stopped_at < info["steps"]
+    assert json.loads((out / "dx=0.008" / "run.json").read_text())["finished_utc"] == first["finished_utc"]
+    ds = xr.open_dataset(out / "sweep.nc")
+    assert ds.sizes["dx"] == 2 and (ds["status"] == "completed").all()
+    with xr.open_dataset(out / "dx=0.006" / "gauges.nc") as g:
+        t = g["time"].values
+    assert np.all(np.diff(t) > 0) and t[0] == 0.0 and t[-1] == pytest.approx(0.06)
+    assert len(t) == round(0.06 / 0.005) + 1  # each gauge time once, none lost at the interrupt

@@ -629,6 +629,16 @@ for i in $(seq 300); do sleep 0.1; done
         assert lines[2] == f"sbatch --array=0 --export=ALL,SCOURHPC_RESUBMIT=1 {script}"
     else:
         assert lines[2] == "qsub -v SCOURHPC_TASK=0,SCOURHPC_RESUBMIT=1"
+    # a cancelled job (TERM: scancel, qdel) stops the run the same way but does not come back
+    record.unlink()
+    p = subprocess.Popen(["bash", str(script)], env=dict(os.environ, **{index_var: "0"}), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    while not (record.exists() and launcher in record.read_text()):
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    stdout, stderr = p.communicate(timeout=30)
+    assert p.returncode == 4 and record.read_text().splitlines()[1:] == ["got USR1"], stdout + stderr
 
 
 def test_batch_without_scheduler_prints_command(tmp_path, monkeypatch, capsys):

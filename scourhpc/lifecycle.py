@@ -121,10 +121,14 @@ def git_commit(path: Path | None = None) -> str | None:
     """The commit of the checkout holding the package (with '-dirty' for local changes); None if unknown."""
     where = Path(path or Path(__file__).resolve().parent)
     try:
-        sha = subprocess.run(["git", "-C", str(where), "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=5)
+        sha = subprocess.run(["git", "-C", str(where), "rev-parse", "--show-toplevel", "HEAD"], capture_output=True,
+                             text=True, timeout=5)
         if sha.returncode != 0:
             return None
+        top, head = sha.stdout.strip().splitlines()[:2]
+        if path is None and Path(top).resolve() != where.parent:  # installed inside some other repository
+            return None
+        sha.stdout = head
         dirty = subprocess.run(["git", "-C", str(where), "status", "--porcelain", "--untracked-files=no"],
                                capture_output=True, text=True, timeout=5)
         return sha.stdout.strip() + ("-dirty" if dirty.returncode == 0 and dirty.stdout.strip() else "")

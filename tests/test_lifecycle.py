@@ -240,3 +240,24 @@ def test_provenance_scene_toml_and_run_log(tmp_path, capsys):
     rf = run_json(c)["resumed_from"]
     assert rf["snapshot"] == str(snaps(out)[-1]) and rf["step"] == info["steps"] and not rf["in_place"]
     assert run_json(c)["start_step"] == info["steps"] < run_json(c)["steps"]
+
+
+def test_sediment_stop_and_resume_keeps_profiles_flags_and_plugs(tmp_path):
+    """The same on a sediment scene (yield flags, plug anchors, bed profiles): stopped at a step by the signal hook,
+    resumed in place, equal to the straight run in every snapshot field, gauge and profile."""
+    args = ["sediment_collapse2d", "--device", "cpu", "--no-progress", "--set", "scene.dx=0.01", "--end-time",
+            "0.01", "--set", "output.profile_times=[0.0, 0.004, 0.006, 0.01]"]
+    full, run = tmp_path / "full", tmp_path / "run"
+    assert _cli(*args, "--out", str(full)).returncode == 0
+    r = _cli(*args, "--out", str(run), SCOURHPC_FAULT="signal:251:0")
+    assert r.returncode == 4 and run_json(run)["steps"] == 251, r.stderr
+    r = _cli(str(run / "scene.toml"), "--device", "cpu", "--no-progress", "--resume", str(run))
+    assert r.returncode == 0, r.stderr
+    assert_same_snapshot(snaps(full)[-1], snaps(run)[-1])
+    with h5py.File(snaps(run)[-1]) as f:
+        assert "yielded" in f and "plug_anchor" in f
+    assert_same_gauges(full, run)
+    with xr.open_dataset(full / "profiles.nc") as a, xr.open_dataset(run / "profiles.nc") as b:
+        assert a.sizes["time"] == b.sizes["time"] == 4
+        for v in ("bed_level", "free_surface"):
+            assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v

@@ -179,6 +179,15 @@ def _under_mpi() -> bool:
     return any(os.environ.get(k) for k in MPI_ENV)
 
 
+def _mpi_rank() -> int:
+    """This process's rank from the launcher's environment (0 outside MPI)."""
+    for k in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "SLURM_PROCID"):
+        v = os.environ.get(k, "")
+        if v.isdigit():
+            return int(v)
+    return 0
+
+
 def _resume_source(spec: str) -> tuple[Path, Path | None]:
     """(snapshot file, run directory holding it or None) of --resume SPEC (a run directory or a snapshot)."""
     from scourhpc.io import latest_snapshot
@@ -258,7 +267,12 @@ def cmd_run(args) -> int:
     scene = load_scene(args.scene, sets)
     if args.end_time is not None:
         scene.end_time = args.end_time
-    out, resume = plan_run(args, scene)
+    try:
+        out, resume = plan_run(args, scene)
+    except SceneError:
+        if _mpi_rank() > 0:  # every rank finds the same bad input; rank 0 says it, once
+            return EXIT_INPUT
+        raise
     if _under_mpi():
         from scourhpc.parallel.run import run_parallel
 

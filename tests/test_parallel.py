@@ -523,3 +523,6 @@ def test_two_ranks_resume_and_stop_signal_on_one_rank_are_bit_for_bit(tmp_path):
     assert aa["step"] == ab["step"] == n_full and aa["time"] == ab["time"]
     assert sorted(fa) == sorted(fb) and all(np.array_equal(fa[name], fb[name]) for name in fa)
     assert all(v == 0.0 for v in compare_runs(full, run, skip=i["interrupted"]["snapshot"]).values())
+    # an end time before the snapshot's: exit 2 on every rank, said once
+    r = mpirun(2, run, [*coarse, "--end-time", "0.01", "--resume", str(run)])
+    assert r.returncode == 2 and r.stderr.count("scourhpc: error:") == 1 and "--end-time after" in r.stderr, r.stderr

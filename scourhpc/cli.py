@@ -344,6 +344,9 @@ def cmd_run(args) -> int:
         return run_parallel(scene, args, out, resume=resume, meta=meta)
     device = pick_device(args.device)  # bad input is refused before the run directory is touched
     prepare_out(args, scene, out, resume)
+    from scourhpc import watch
+
+    watch.start(out)  # marks run.json failed should this process be killed outright (SIGKILL, OOM)
     with console_log(out / "run.log"):
         return _run_serial(args, scene, out, resume, meta, device)
 

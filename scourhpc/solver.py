@@ -293,8 +293,15 @@ class Solver:
     def _inject_fault(self) -> None:
         """Test hooks: SCOURHPC_FAULT=nan:STEP:ID plants a NaN velocity in particle ID at step STEP;
         SCOURHPC_FAULT=signal:STEP:RANK[:SIGNAL] sends this process SIGNAL (default SIGTERM) at step STEP, on MPI
-        rank RANK only (0 in a serial run): a stop signal that reaches one rank."""
+        rank RANK only (0 in a serial run): a stop signal that reaches one rank; SCOURHPC_FAULT=hang:STEP:RANK
+        stops rank RANK at step STEP without failing (a rank that no longer answers: parallel/comm.py's watchdog)."""
         kind, step, pid, *rest = self._fault
+        if kind == "hang":
+            comm = getattr(self, "comm", None)
+            if self.step_count == step and (comm.rank if comm is not None else 0) == pid:
+                while True:
+                    time.sleep(3600.0)
+            return
         if kind == "signal":
             comm = getattr(self, "comm", None)
             if self.step_count == step and (comm.rank if comm is not None else 0) == pid:

@@ -5,6 +5,13 @@ inside MPI: requests are polled (MPI_Testall) and, between polls, a separate err
 failing rank posts its message there to every rank; the others raise `RemoteFailure` from whatever wait they
 are in, rank 0 marks run.json failed and aborts the job. That gives a prompt non-zero exit without timeouts on
 the normal path.
+
+A rank that stops answering without failing (a hung device call, a stalled file system, a rank stopped by a
+debugger) raises nothing. The watchdog: a wait that lasts SCOURHPC_WATCHDOG_S seconds (default 300; 0 turns it
+off) tells rank 0 so (TAG_WAITING) and goes on waiting. Rank 0, when its own wait times out, collects those notes
+for WATCHDOG_GRACE_S and raises `Unresponsive` naming the ranks that sent none: it marks run.json failed with that
+diagnosis and aborts the job. Should rank 0 itself be the one that stopped, the others abort the job after twice
+the watchdog time (and the run's watcher, scourhpc/watch.py, marks run.json failed once rank 0's process is gone).
 """
 
 from __future__ import annotations
@@ -19,6 +26,9 @@ import numpy as np
 
 TAG_ERROR = 1
 TAG_ACK = 2
+TAG_WAITING = 3
+WATCHDOG_S = 300.0
+WATCHDOG_GRACE_S = 3.0
 
 
 class RemoteFailure(RuntimeError):
@@ -28,6 +38,24 @@ class RemoteFailure(RuntimeError):
         super().__init__(f"rank {rank} failed: {message}")
         self.rank = rank
         self.message = message
+
+
+class Unresponsive(RuntimeError):
+    """A wait outlasted the watchdog; `ranks` are those that did not say they were waiting too (rank 0's view)."""
+
+    def __init__(self, ranks: list[int], message: str):
+        super().__init__(message)
+        self.ranks = ranks
+
+
+def watchdog_seconds(env: dict[str, str] | None = None) -> float:
+    e = os.environ if env is None else env
+    raw = e.get("SCOURHPC_WATCHDOG_S", "")
+    try:
+        v = float(raw) if raw else WATCHDOG_S
+    except ValueError:
+        v = WATCHDOG_S
+    return v if v > 0 else float("inf")
 
 
 class Comm:
@@ -44,6 +72,7 @@ class Comm:
         self.shared = self.comm.Split_type(MPI.COMM_TYPE_SHARED)
         self.local_rank = self.shared.Get_rank()
         self.wait_time = 0.0  # seconds spent waiting in MPI (halo/migration/collectives), for run.json
+        self.watchdog_s = watchdog_seconds()
 
     # ----------------------------------------------------------------------------------------- failures
     def check_remote(self) -> None:
@@ -59,11 +88,15 @@ class Comm:
             return
         t0 = time.perf_counter()
         spins = 0
+        said = False  # this wait's watchdog note to rank 0 is out
         Req = self.MPI.Request
         while not Req.Testall(reqs):
             spins += 1
             if spins % 16 == 0:
                 self.check_remote()
+                waited = time.perf_counter() - t0
+                if waited > self.watchdog_s:
+                    said = self._watchdog(waited, said)
                 # yield rather than sleep: a sleeping rank answers late, a spinning one starves oversubscribed
                 # neighbours; long waits (rank 0 writing files, say) fall back to short naps
                 if time.perf_counter() - t0 < 0.002:
@@ -71,6 +104,35 @@ class Comm:
                 else:
                     time.sleep(1e-4)
         self.wait_time += time.perf_counter() - t0
+
+    def _watchdog(self, waited: float, said: bool) -> bool:
+        """A wait past the watchdog: tell rank 0 (once); rank 0 names the silent ranks and raises Unresponsive;
+        the others give up after twice the watchdog (rank 0 may be the one that stopped)."""
+        if self.rank != 0:
+            if not said:
+                self._wait_req = self.err.isend({"rank": self.rank, "waited": waited}, dest=0, tag=TAG_WAITING)
+            if waited > 2.0 * self.watchdog_s:
+                raise Unresponsive([0], f"rank {self.rank} waited {waited:.0f} s in an exchange and rank 0 did not "
+                                        f"take the job down: rank 0 stopped answering (watchdog, "
+                                        f"SCOURHPC_WATCHDOG_S = {self.watchdog_s:g} s)")
+            return True
+        waiting = set()
+        t_end = time.monotonic() + WATCHDOG_GRACE_S
+        st = self.MPI.Status()
+        while time.monotonic() < t_end and len(waiting) < self.size - 1:
+            if self.err.Iprobe(source=self.MPI.ANY_SOURCE, tag=TAG_WAITING, status=st):
+                waiting.add(int(self.err.recv(source=st.Get_source(), tag=TAG_WAITING)["rank"]))
+            else:
+                time.sleep(0.01)
+        silent = [r for r in range(1, self.size) if r not in waiting]
+        where = f"ranks {sorted(waiting | {0})} were waiting in an exchange"
+        if silent:
+            msg = (f"rank(s) {silent} stopped answering: no progress for {waited:.0f} s ({where}; watchdog, "
+                   f"SCOURHPC_WATCHDOG_S = {self.watchdog_s:g} s)")
+        else:
+            msg = (f"every rank has waited {waited:.0f} s in an exchange: a deadlock or a stalled network "
+                   f"(watchdog, SCOURHPC_WATCHDOG_S = {self.watchdog_s:g} s)")
+        raise Unresponsive(silent, msg)
 
     def notify_failure(self, message: str) -> None:
         """Tell every other rank that this one failed (non-blocking sends; they are eager for short text)."""

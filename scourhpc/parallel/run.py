@@ -51,6 +51,9 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path, resume: dict
             from scourhpc.cli import prepare_out
 
             prepare_out(args, scene, out, resume)
+            from scourhpc import watch
+
+            watch.start(out)  # rank 0's process killed outright (mpiexec after a lost rank): run.json failed
         solver = ParallelSolver(scene, device, comm, particles=resume["particles"] if resume else None, config=cfg)
         if resume:
             solver.time, solver.step_count = resume["time"], resume["step"]  # steps count on across a resume
@@ -77,7 +80,7 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path, resume: dict
 
 def _run(solver, comm, scene: Scene, args: argparse.Namespace, out: Path, resume: dict | None,
          meta: dict | None) -> int:
-    from scourhpc.parallel.comm import RemoteFailure
+    from scourhpc.parallel.comm import RemoteFailure, Unresponsive
 
     if comm.rank == 0:
         print(f"scourhpc {__version__}: {scene.name} on {comm.size} ranks ({solver.device} on rank 0), "
@@ -97,7 +100,8 @@ def _run(solver, comm, scene: Scene, args: argparse.Namespace, out: Path, resume
     except BaseException as e:  # noqa: BLE001 - any failure must take the whole job down
         msg = f"{type(e).__name__}: {e}"
         _err(f"rank {comm.rank}: {msg}" + (" (run.json marked failed)" if comm.rank == 0 else ""))
-        traceback.print_exc(file=sys.stderr)
+        if not isinstance(e, Unresponsive):  # the watchdog's message is the whole diagnosis
+            traceback.print_exc(file=sys.stderr)
         comm.notify_failure(msg)
         if comm.rank != 0:
             comm.wait_ack(ACK_TIMEOUT_S)

@@ -60,7 +60,7 @@ from scourhpc.lifecycle import STOP, signal_name, stop_signals, utc_now
 from scourhpc.model import State
 from scourhpc.parallel import decomp
 from scourhpc.parallel.buffers import Buffers
-from scourhpc.parallel.comm import Comm, RemoteFailure
+from scourhpc.parallel.comm import Comm, RemoteFailure, Unresponsive
 from scourhpc.parallel.config import ParallelConfig
 from scourhpc.parallel.kernels import (
     compact_index,
@@ -629,6 +629,8 @@ class ParallelSolver(Migration, OverlapBand, Solver):
         except BaseException as e:
             if self.root:
                 rank, msg = (e.rank, e.message) if isinstance(e, RemoteFailure) else (0, f"{type(e).__name__}: {e}")
+                if isinstance(e, Unresponsive) and e.ranks:
+                    rank = e.ranks[0]  # the (first) rank that stopped answering, not rank 0 which found it
                 info.update(status="failed", steps=self.step_count, simulated_time=self.time,
                             wall_time=time.perf_counter() - wall0, error=msg, failed_rank=rank,
                             finished_utc=utc_now())

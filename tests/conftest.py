@@ -19,6 +19,16 @@ def _warp_quiet():
     wp.init()
 
 
+# the contract's checker: the shared one (the authority) where it is beside the checkout, else the copy
+CHECKER = next(p for p in (SHARED / "tools" / "check_run.py", ROOT / "tests" / "contract" / "check_run.py")
+               if p.is_file())
+
+
+@pytest.fixture
+def checker() -> Path:
+    return CHECKER
+
+
 @pytest.fixture
 def shared() -> Path:
     if not SHARED.is_dir():

@@ -38,12 +38,12 @@ def test_check_prints_plan(capsys):
     assert "artificial_viscosity" in out and "eqs. 3.11-3.13" not in out
 
 
-def test_run_writes_contract_run_directory(tmp_path, shared):
+def test_run_writes_contract_run_directory(tmp_path, checker):
     out = tmp_path / "run"
     r = _cli("run", "dambreak2d", "--device", "cpu", "--out", str(out), "--end-time", "0.01", "--no-progress")
     assert r.returncode == 0, r.stderr
     assert str(out) in r.stdout
-    chk = subprocess.run([sys.executable, str(shared / "tools/check_run.py"), str(out)], capture_output=True, text=True)
+    chk = subprocess.run([sys.executable, str(checker), str(out)], capture_output=True, text=True)
     assert chk.returncode == 0, chk.stdout
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "completed"

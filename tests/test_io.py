@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 import pytest
 import xarray as xr
+from conftest import CHECKER
 
 from scourhpc.io import (
     GaugeWriter,
@@ -27,8 +28,6 @@ from scourhpc.io import (
     write_json_atomic,
     write_snapshot,
 )
-
-CHECKER = Path(__file__).resolve().parents[2] / "shared/tools/check_run.py"
 
 
 def _open(path: Path) -> xr.Dataset:

@@ -72,7 +72,7 @@ def full_run(tmp_path_factory) -> Path:
     return out
 
 
-def test_sigterm_at_a_random_step_then_resume_is_bit_for_bit(full_run, tmp_path, shared):
+def test_sigterm_at_a_random_step_then_resume_is_bit_for_bit(full_run, tmp_path, checker):
     """Acceptance: a run to T/2, resumed in place towards T, gets a real SIGTERM from outside at a random moment
     (so a random step), ends that step with a snapshot (exit 4, run.json 'interrupted' with the signal and the
     time), and `--resume RUN` finishes it: the final snapshot, every snapshot after T/2 and every gauge sample
@@ -102,7 +102,7 @@ def test_sigterm_at_a_random_step_then_resume_is_bit_for_bit(full_run, tmp_path,
         assert f.attrs["step"] == i["step"] and f.attrs["time"] == i["simulated_time"]
     with xr.open_dataset(out / "gauges.nc") as g:  # flushed at the interrupt: every sample up to it
         assert float(g["time"][-1]) == pytest.approx(i["simulated_time"], abs=0.005)
-    chk = subprocess.run([sys.executable, str(shared / "tools/check_run.py"), str(out)], capture_output=True,
+    chk = subprocess.run([sys.executable, str(checker), str(out)], capture_output=True,
                          text=True)
     assert chk.returncode == 0, chk.stdout
     # continue: in place, from the run's own scene.toml, as the message says
@@ -122,7 +122,7 @@ def test_sigterm_at_a_random_step_then_resume_is_bit_for_bit(full_run, tmp_path,
         assert np.all(np.diff(g["time"].values) > 0)  # each time once
     log = (out / "run.log").read_text()
     assert "interrupted by SIGTERM" in log and "completed:" in log
-    chk = subprocess.run([sys.executable, str(shared / "tools/check_run.py"), str(out)], capture_output=True,
+    chk = subprocess.run([sys.executable, str(checker), str(out)], capture_output=True,
                          text=True)
     assert chk.returncode == 0, chk.stdout
 

@@ -327,9 +327,7 @@ def test_shifting_matches_one_rank(tmp_path):
 @mpi
 @pytest.mark.mpi
 def test_parallel_run_directory_contract(dambreak_runs):
-    checker = ROOT.parent / "shared" / "tools" / "check_run.py"
-    if not checker.is_file():
-        pytest.skip("../shared/tools/check_run.py is not beside this checkout")
+    from conftest import CHECKER as checker
     chk = subprocess.run([sys.executable, str(checker), str(dambreak_runs[3])], capture_output=True, text=True)
     assert chk.returncode == 0, chk.stdout + chk.stderr
 

@@ -38,3 +38,13 @@ def test_documented_commands_are_complete():
             assert (ROOT / script).is_file(), (f, script)
         for cited in set(re.findall(r"\b([A-Z]+\.md)\b", text)):
             assert list(ROOT.rglob(cited)), (f, cited)
+
+
+def test_the_contract_checker_copy_matches_the_shared_one():
+    """tests/contract/check_run.py lets a clone without ../shared run the contract tests; it must be the shared
+    checker unchanged wherever that one is beside the checkout."""
+    copy = ROOT / "tests" / "contract" / "check_run.py"
+    assert copy.is_file()
+    shared = ROOT.parent / "shared" / "tools" / "check_run.py"
+    if shared.is_file():
+        assert copy.read_bytes() == shared.read_bytes(), "tests/contract/check_run.py differs from ../shared"

@@ -625,6 +625,9 @@ def make_passes(plan: Plan, fast_math: bool = False) -> Passes:
         lo = scan_lo(xi, grid)
         hi = scan_hi(xi, grid)
         fixed = anchored(anchor[i], sim.anchor_reach)
+        if fixed > 0.5:  # held through plugs by walls, which never move: part of a solid at rest (see above)
+            uvisc[i] = wp.vec3()
+            return
         acc = wp.vec4()
         for cz in range(lo[2], hi[2] + 1):
             for cy in range(lo[1], hi[1] + 1):

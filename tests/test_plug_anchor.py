@@ -106,3 +106,22 @@ def test_anchored_plugs_rest_under_a_sliding_layer_and_a_floating_block_is_carri
     assert below.any() and np.abs(uv[below]).max() < 1e-7  # anchored: the sliding row does not drag it
     above = b["plug"] & (b["x"][:, 1] > BAND[1] + DX)  # the floating block, away from the band
     assert above.any() and np.allclose(uv[above], [u, 0.0], atol=1e-6)
+
+
+def test_an_anchored_plug_is_at_rest_whatever_velocity_it_carried():
+    """Walls never move, so an anchored plug is part of a solid at rest: velocity 0, also for one that stopped
+    yielding while it moved (its own velocity) among neighbours that did too. The Shepard mean of walls and
+    anchored plugs that it took until session 16 kept such velocities and spread them down through the bed: the
+    0.6 m bed of erodible_dambreak2d rose by ~1 mm under the surge (BENCHMARKS.md, "Erosion on a GPU")."""
+    s, b = _bed()
+    m, st = s.model, s.state
+    _sweeps(s, int(1.2 * m.sim.anchor_reach / DX))
+    rng = np.random.default_rng(7)
+    v = st.vel.numpy()
+    seeded = b["plug"] & (b["x"][:, 1] < BAND[0])  # the anchored part of the bed
+    v[: b["n"]][seeded, :2] = rng.normal(0.0, 0.01, (int(seeded.sum()), 2)) + [0.0, 0.005]  # creeping upward
+    st.vel.assign(v)
+    wp.launch(m.passes.plug_velocity, st.n, inputs=[st.pos, st.vel, st.phase, s.cells.starts, m.grid, m.sim, m.rows,
+                                                    st.yielded, st.anchor], outputs=[st.uvisc], device="cpu")
+    uv = st.uvisc.numpy()[: st.n, :2].astype(np.float64)
+    assert seeded.sum() > 20 and np.all(uv[seeded] == 0.0)

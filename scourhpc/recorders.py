@@ -5,7 +5,9 @@ levels. Water level / free surface: the highest height where the SPH-interpolate
 sum_j V_j W (liquid + sediment), divided by the share of the support the walls leave (1 - wall fraction), crosses
 1/2 on a vertical line, linearly interpolated between samples dx/2 apart (a dry line reports the top of the floor:
 the lowest wall layer it crosses). Bed level: the same with the sediment fraction. Pressure:
-Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa where no fluid is near).
+Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa where no fluid is near). Wall
+sensors ([[wall_probes]], wallprobes.py): the same sums at points off a wall face, queued on the device at each
+sensor's own rate and read once per buffer.
 """
 
 from __future__ import annotations
@@ -122,7 +124,12 @@ class Recorders:
             probe_names=[p.name for p in s.probes],
             probe_xyz=np.array([p.position for p in s.probes]).reshape(-1, s.dim),
             has_front=s.output.front, front_of="liquid" if self.front_kind == 0 else "sediment",
-            attrs={"dx": s.dx, "h": s.h}) if write else None
+            attrs={"dx": s.dx, "h": s.h}, wall_probes=s.wall_probes) if write else None
+        self.walls = None
+        if s.wall_probes:
+            from scourhpc.wallprobes import WallSensors
+
+            self.walls = WallSensors(model)
         self.profiles = None
         self.profile_cols = None
         if s.output.profile_times:
@@ -165,6 +172,19 @@ class Recorders:
             self.gauges.append(t, level, pressure, front)
         return {"water_level": level, "pressure": pressure, "front": front}
 
+    def sample_walls(self, t: float, due: np.ndarray, state, starts) -> None:
+        """Queue a wall-sensor sample at t on the device; a full buffer is written out (every rank drains at the
+        same samples: the MPI reduction in drain is collective)."""
+        out = self.walls.sample(t, due, state, starts)
+        if out is not None and self.gauges is not None:
+            self.gauges.append_wall(*out)
+
+    def drain_walls(self) -> None:
+        if self.walls is not None:
+            out = self.walls.drain()
+            if self.gauges is not None:
+                self.gauges.append_wall(*out)
+
     def sample_profiles(self, t: float, state, starts) -> None:
         if self.profile_cols is None:
             return
@@ -195,15 +215,27 @@ class Recorders:
                     fr = ds["front_position"].values[keep] if "front_position" in ds else np.full(n_t, np.nan)
                     for j, tj in enumerate(times):
                         w.append(float(tj), lv[j], pr[j], float(fr[j]))
+                    if "wall_time" in ds.dims:
+                        kw = ds["wall_time"].values <= t + eps
+                        wt = ds["wall_time"].values[kw].astype(np.float64)
+                        w.append_wall(wt, ds["wall_pressure"].values[kw])
                 elif w is not None:
                     bed, surf = ds["bed_level"].values[keep], ds["free_surface"].values[keep]
                     for j, tj in enumerate(times):
                         w.append(float(tj), bed[j], surf[j])
+                if k == 0 and "wall_time" in ds.dims:  # every rank books the wall sensors' timetable too
+                    wt = ds["wall_time"].values
+                    wt = wt[wt <= t + eps]
+                    if len(wt):
+                        self.last_wall = float(wt[-1])
             if len(times):
                 last[k] = float(times[-1])
         return last[0], last[1]
 
+    last_wall: float | None = None  # the last wall-sensor time a run continued in place keeps
+
     def flush(self) -> None:
+        self.drain_walls()
         if self.gauges is not None:
             self.gauges.flush()
         if self.profiles is not None:
@@ -214,7 +246,7 @@ class OutputSchedule:
     """When gauges, profiles and snapshots are due: one timetable for the serial and the MPI loops (every rank
     takes the same decisions from the same simulated time)."""
 
-    def __init__(self, out, end: float, start: float = 0.0):
+    def __init__(self, out, end: float, start: float = 0.0, wall_intervals=()):
         self.end = end
         self.eps = 1e-9 * max(1.0, end)
         self.interval = {"gauge": out.gauge_interval, "snapshot": out.snapshot_interval}
@@ -222,18 +254,39 @@ class OutputSchedule:
         self.last = {"gauge": -math.inf, "snapshot": -math.inf}
         # a resumed run (start > 0) records from its start on: earlier profile times belong to the run it resumes
         self.profile_times = sorted(t for t in out.profile_times if t + self.eps >= start)
+        # wall sensors: each on its own interval (one sample time serves every sensor due then)
+        self.wall_interval = np.asarray(wall_intervals, np.float64)
+        self.wall_next = np.full(len(self.wall_interval), float(start))
+        self.wall_last = np.full(len(self.wall_interval), -math.inf)
 
     def book(self, kind: str, t: float) -> None:
         """Record that `kind` was written at t already (a run continued in place: by the run it continues)."""
         self.last[kind] = t
         self.next[kind] = (math.floor(t / self.interval[kind] + 1e-6) + 1) * self.interval[kind]
 
+    def book_walls(self, t: float) -> None:
+        """Wall samples up to t were written already (a run continued in place)."""
+        self.wall_last[:] = t
+        self.wall_next = (np.floor(t / self.wall_interval + 1e-6) + 1) * self.wall_interval
+
+    def wall_due(self, t: float, final: bool = False) -> np.ndarray | None:
+        """Which wall sensors record at t (None: none); books them and sets their next times."""
+        if not len(self.wall_interval):
+            return None
+        due = ((t + self.eps >= self.wall_next) | final) & (t > self.wall_last + self.eps)
+        if not due.any():
+            return None
+        self.wall_last[due] = t
+        self.wall_next[due] = (np.floor(t / self.wall_interval[due] + 1e-6) + 1) * self.wall_interval[due]
+        return due
+
     def drop_profiles_until(self, t: float) -> None:
         self.profile_times = [p for p in self.profile_times if p > t + self.eps]
 
     def next_time(self) -> float:
         """The next time the loop must land on (the step's dt is capped to reach it)."""
-        return min([self.next["gauge"], self.next["snapshot"], self.end] + self.profile_times[:1])
+        walls = [float(self.wall_next.min())] if len(self.wall_next) else []
+        return min([self.next["gauge"], self.next["snapshot"], self.end] + self.profile_times[:1] + walls)
 
     def reached(self, t: float) -> bool:
         return t + self.eps >= self.next_time()

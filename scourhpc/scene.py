@@ -80,6 +80,19 @@ class Probe:
 
 
 @dataclass
+class WallProbe:
+    """A pressure sensor on a wall face (recorders.py WallSensors): the fluid's pressure extrapolated to the face,
+    averaged over a disc (3-D) or a segment (2-D) of the sensor's diameter."""
+    name: str
+    position: tuple[float, ...]  # centre of the sensor, on the wall face
+    normal: tuple[float, ...]  # unit normal of the face, pointing into the fluid
+    diameter: float  # [m]; 0 = a point sensor
+    interval: float  # [s] between samples (its own rate, independent of output.gauge_interval)
+    filter_window: float  # [s] of the centred moving average written beside the raw trace; 0 = none
+    offset: float  # [m] from the face to the sample points along the normal
+
+
+@dataclass
 class Section:
     name: str
     y: float  # cross-stream position (NaN in 2-D)
@@ -146,6 +159,7 @@ class Scene:
     output: Output
     physics: Physics
     stability: Stability = None
+    wall_probes: list[WallProbe] = field(default_factory=list)
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -331,8 +345,8 @@ def _inside(lo, hi, dlo, dhi, tol: float) -> bool:
     return all(lo[a] >= dlo[a] - tol and hi[a] <= dhi[a] + tol for a in range(len(lo)))
 
 
-TOP_KEYS = ("scene", "domain", "phases", "fluid", "walls", "gauges", "probes", "sections", "output", "physics",
-            "stability")
+TOP_KEYS = ("scene", "domain", "phases", "fluid", "walls", "gauges", "probes", "wall_probes", "sections", "output",
+            "physics", "stability")
 SEDIMENT_EFFECTS = ("yield", "pore_pressure", "rheology", "seepage", "suspension")
 
 
@@ -625,10 +639,76 @@ def validate(d: dict) -> Scene:  # noqa: C901 - one linear pass over the file's 
     if stab.check_every < 1:
         raise SceneError(f"stability.check_every = {stab.check_every}: must be >= 1 step")
 
+    wall_probes = _wall_probes(top, dim, dx, h_over_dx, dlo, dhi, walls, out.gauge_interval, tol)
     _check_sizes(dim, dx, h_over_dx, dlo, dhi, fluid, walls)
-    return Scene(stability=stab, name=name, description=description, dim=dim, dx=dx, h_over_dx=h_over_dx,
+    return Scene(wall_probes=wall_probes, stability=stab, name=name, description=description, dim=dim, dx=dx,
+                 h_over_dx=h_over_dx,
                  end_time=end_time,
                  gravity=gravity, courant=courant, viscous_number=viscous_number, max_velocity=vmax,
                  domain_min=dlo, domain_max=dhi, periodic=periodic, open_sides=open_sides, phases=phases,
                  fluid=fluid, walls=walls, gauges=gauges, probes=probes, sections=sections, output=out,
                  physics=physics, raw=copy.deepcopy(d))
+
+
+def wall_faces(walls: list[Wall], dim: int) -> list[tuple[str, int, float, tuple[float, ...], tuple[float, ...], int]]:
+    """The faces the fluid sees: (wall name, axis, plane coordinate, face min, face max, sign of the normal into
+    the fluid). A tank's side faces inwards, a solid box's faces outwards."""
+    faces = []
+    for w in walls:
+        for a in range(dim):
+            for sgn, end in (("-", w.min[a]), ("+", w.max[a])):
+                if w.type == "tank" and f"{AXES[a]}{sgn}" not in w.sides:
+                    continue
+                into = (1 if sgn == "-" else -1) * (1 if w.type == "tank" else -1)
+                faces.append((w.name, a, end, w.min, w.max, into))
+    return faces
+
+
+def _wall_probes(top: _Table, dim: int, dx: float, h_over_dx: float, dlo, dhi, walls: list[Wall],
+                 gauge_interval: float, tol: float) -> list[WallProbe]:
+    """[[wall_probes]]: each must sit on a wall face (within dx/2 of its plane, inside its extent) with its
+    normal pointing into the fluid, so a typo in a coordinate is an error here, not a trace of zeros."""
+    out: list[WallProbe] = []
+    faces = wall_faces(walls, dim)
+    for i, wd in enumerate(top.get("wall_probes", list, [])):
+        t = _Table(wd, f"wall_probes[{i}]")
+        name = t.get("name", str, f"W{i+1}")
+        where = f"wall_probes[{i}]"
+        pos = t.vector("position", dim)
+        nrm = t.vector("normal", dim)
+        diameter = t.positive("diameter", 0.0, allow_zero=True)
+        interval = t.positive("interval", gauge_interval)
+        window = t.positive("filter_window", 0.0, allow_zero=True)
+        offset = t.positive("offset", h_over_dx * dx)
+        t.done()
+        norm = math.sqrt(sum(x * x for x in nrm))
+        if norm == 0.0:
+            raise SceneError(f"{where}.normal = {list(nrm)} ({name}): the zero vector has no direction; give the "
+                             "face's normal pointing into the fluid, e.g. [-1.0, 0.0] on a downstream wall")
+        nrm = tuple(x / norm for x in nrm)
+        if not _inside(pos, pos, dlo, dhi, tol):
+            raise SceneError(f"{where}.position = {list(pos)} ({name}) is outside the domain {dlo}..{dhi}; move it "
+                             "onto a wall face")
+        on = [f for f in faces if abs(pos[f[1]] - f[2]) <= 0.5 * dx + tol
+              and all(f[3][b] - tol <= pos[b] <= f[4][b] + tol for b in range(dim) if b != f[1])]
+        if not on:
+            raise SceneError(f"{where}.position = {list(pos)} ({name}) is on no wall face (none within dx/2 = "
+                             f"{0.5 * dx:g} m); put it on a face of a [[walls]] entry, e.g. x = the tank's max[0] "
+                             "for its x+ side")
+        if not any(nrm[f[1]] * f[5] > 0.9 for f in on):
+            want = ", ".join(f"{'+' if f[5] > 0 else '-'}{AXES[f[1]]} ({f[0]})" for f in on)
+            raise SceneError(f"{where}.normal = {list(nrm)} ({name}) does not point into the fluid from its face; use "
+                             f"the unit vector along {want}")
+        if window and window < 2.0 * interval:
+            raise SceneError(f"{where}.filter_window = {window:g} s ({name}) averages fewer than 2 samples of interval "
+                             f"{interval:g} s; make it >= {2.0 * interval:g} s or 0 (no filtered trace)")
+        tip = tuple(pos[a] + nrm[a] * offset for a in range(dim))
+        if not _inside(tip, tip, dlo, dhi, tol):
+            raise SceneError(f"{where}.offset = {offset:g} m ({name}) puts its sample points outside the domain; "
+                             "reduce it")
+        out.append(WallProbe(name=name, position=pos, normal=nrm, diameter=diameter, interval=interval,
+                             filter_window=window, offset=offset))
+    names = [w.name for w in out]
+    if len(set(names)) != len(names):
+        raise SceneError(f"wall_probes: names must be unique, got {names}")
+    return out

@@ -359,6 +359,9 @@ class Solver:
             t = self.time
             if sched.due("gauge", t, final):
                 rec.sample_gauges(t, self.state, self.cells.starts)
+            walls = sched.wall_due(t, final)
+            if walls is not None:
+                rec.sample_walls(t, walls, self.state, self.cells.starts)
             if sched.profile_due(t):
                 rec.sample_profiles(t, self.state, self.cells.starts)
             if sched.due("snapshot", t, final):
@@ -461,7 +464,7 @@ def _schedule(scene: Scene, end: float, start: float, rec: Recorders, resume: di
     """The output timetable; a run continued in place takes back its gauges and profiles up to the snapshot and
     records nothing twice (no gauge sample or snapshot at its start: the run it continues wrote them), so its
     files equal those of the run that was never stopped."""
-    sched = OutputSchedule(scene.output, end, start=start)
+    sched = OutputSchedule(scene.output, end, start=start, wall_intervals=[w.interval for w in scene.wall_probes])
     if resume and resume.get("in_place"):
         gone = prune_after(run_dir, start) if root else []
         if gone:
@@ -470,6 +473,8 @@ def _schedule(scene: Scene, end: float, start: float, rec: Recorders, resume: di
         tg, tp = rec.continue_from(start)
         if tg is not None:
             sched.book("gauge", tg)
+        if rec.last_wall is not None:
+            sched.book_walls(rec.last_wall)
         if tp is not None:
             sched.drop_profiles_until(tp)
         sched.book("snapshot", start)

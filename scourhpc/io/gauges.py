@@ -1,4 +1,5 @@
-"""Water-level gauges, pressure probes and the surge front, written to ``gauges.nc`` (CF-1.8)."""
+"""Water-level gauges, pressure probes, wall-pressure sensors and the surge front, written to ``gauges.nc``
+(CF-1.8). Wall sensors sample at rates of their own, so they have their own time axis ``wall_time``."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from scourhpc.io._netcdf import check_names, global_attrs, utc_now, write_datase
 
 _HORIZONTAL = ("gauge_x", "gauge_y")
 _PROBE_AXES = ("probe_x", "probe_y", "probe_z")
+_WALL_AXES = ("wall_probe_x", "wall_probe_y", "wall_probe_z")
+_WALL_NORMAL = ("wall_normal_x", "wall_normal_y", "wall_normal_z")
 
 
 class GaugeWriter:
@@ -36,7 +39,10 @@ class GaugeWriter:
         has_front: bool,
         attrs: dict[str, Any] | None = None,
         front_of: str = "liquid",
+        wall_probes: list | None = None,
     ) -> None:
+        """`wall_probes`: the scene's scene.WallProbe entries (name, position, normal, diameter, interval,
+        filter_window, offset), written on dimension `wall_probe` against `wall_time`."""
         if dim not in (2, 3):
             raise ValueError(f"GaugeWriter: dim must be 2 or 3, got {dim}")
         self.path = os.fspath(path)
@@ -66,6 +72,10 @@ class GaugeWriter:
         self._level: list[np.ndarray] = []
         self._pressure: list[np.ndarray] = []
         self._front: list[float] = []
+        self.walls = list(wall_probes or [])
+        check_names("GaugeWriter wall probes", [w.name for w in self.walls], len(self.walls))
+        self._wall_time: list[float] = []
+        self._wall_p: list[np.ndarray] = []
 
     @property
     def n_samples(self) -> int:
@@ -92,6 +102,54 @@ class GaugeWriter:
         self._level.append(level.copy())
         self._pressure.append(press.copy())
         self._front.append(math.nan if front is None else float(front))
+
+    def append_wall(self, times: np.ndarray, pressure: np.ndarray) -> None:
+        """Record wall-sensor samples: times (k,) after the last one, pressure (k, n_wall_probe) [Pa] (NaN where a
+        sensor of a slower rate has no sample)."""
+        times = np.asarray(times, np.float64).reshape(-1)
+        press = np.asarray(pressure, np.float64).reshape(len(times), len(self.walls))
+        last = self._wall_time[-1] if self._wall_time else -math.inf
+        if len(times) and not (times[0] > last and np.all(np.diff(times) > 0)):
+            raise ValueError(f"GaugeWriter: wall times {times[:3]}... do not follow the last sample {last} s")
+        self._wall_time.extend(times.tolist())
+        self._wall_p.extend(press.copy())
+
+    def _wall_vars(self, coords: dict[str, Any], data_vars: dict[str, Any]) -> None:
+        from scourhpc.wallprobes import moving_average
+
+        w = self.walls
+        t = np.asarray(self._wall_time, np.float64)
+        coords["wall_time"] = ("wall_time", t, {"units": "s", "long_name": "simulated time of wall-sensor samples"})
+        coords["wall_probe"] = ("wall_probe", np.asarray([x.name for x in w], dtype=str),
+                                {"long_name": "wall-pressure sensor name"})
+        for k in range(self.dim):
+            coords[_WALL_AXES[k]] = ("wall_probe", np.array([x.position[k] for x in w], np.float64),
+                                     {"units": "m", "long_name": f"wall sensor centre (on the face) along {'xyz'[k]}"})
+            coords[_WALL_NORMAL[k]] = ("wall_probe", np.array([x.normal[k] for x in w], np.float64),
+                                       {"units": "1", "long_name": f"face normal into the fluid, {'xyz'[k]} component"})
+        for name, attr, long in (("wall_probe_diameter", "diameter", "sensor diameter"),
+                                 ("wall_probe_interval", "interval", "sample interval"),
+                                 ("wall_probe_offset", "offset", "distance of the sample points from the face"),
+                                 ("wall_filter_window", "filter_window", "moving-average window (0: none)")):
+            coords[name] = ("wall_probe", np.array([getattr(x, attr) for x in w], np.float64),
+                            {"units": "s" if attr in ("interval", "filter_window") else "m", "long_name": long})
+        raw = np.stack(self._wall_p) if len(t) else np.empty((0, len(w)))
+        data_vars["wall_pressure"] = (("wall_time", "wall_probe"), raw, {
+            "units": "Pa", "long_name": "pressure on the wall face, mean over the sensor area (raw samples)",
+            "comment": "Shepard fluid pressure at offset from the face + rho0 g.(x_face - x_sample) "
+                       "(scourhpc/wallprobes.py); NaN where the sensor's own interval has no sample"})
+        windows = np.array([x.filter_window for x in w], np.float64)
+        if np.any(windows > 0):
+            filt = np.full_like(raw, np.nan)
+            for k, win in enumerate(windows):
+                mine = np.isfinite(raw[:, k])
+                if win > 0 and mine.any():
+                    filt[mine, k] = moving_average(t[mine], raw[mine, k], win)
+            data_vars["wall_pressure_filtered"] = (("wall_time", "wall_probe"), filt, {
+                "units": "Pa", "long_name": "wall pressure, centred moving average of wall_pressure",
+                "filter": "centred box moving average over filter_window of the sensor's raw samples "
+                          "(truncated at the record's ends); NaN for sensors without a window",
+                "filter_window": windows, "filter_window_units": "s"})
 
     def dataset(self) -> xr.Dataset:
         """The dataset that ``flush()`` writes (also handy for tests and in-memory analysis)."""
@@ -140,6 +198,8 @@ class GaugeWriter:
                 press,
                 {"units": "Pa", "long_name": "pressure at probe (Shepard-normalised SPH interpolation)"},
             )
+        if self.walls:
+            self._wall_vars(coords, data_vars)
         if self.has_front:
             data_vars["front_position"] = (
                 "time",

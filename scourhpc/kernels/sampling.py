@@ -13,13 +13,11 @@ from scourhpc.kernels.neighbours import Grid, cell_range, scan_hi, scan_lo
 wp.set_module_options(FORWARD_ONLY)
 
 
-@wp.kernel
-def sample_points(points: wp.array(dtype=wp.vec3), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
-                  phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
-                  rows: wp.array(dtype=PhaseRow), three_d: int, out: wp.array(dtype=wp.vec4)):
-    """out[k] = (sum_liquid V_j W, sum_sediment V_j W, sum_wall V_j W, sum_fluid p_j V_j W) at point k."""
-    k = wp.tid()
-    x = points[k]
+@wp.func
+def point_sums(x: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+               phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+               rows: wp.array(dtype=PhaseRow)) -> wp.vec4:
+    """(sum_liquid V_j W, sum_sediment V_j W, sum_wall V_j W, sum_fluid p_j V_j W) at point x."""
     lo = scan_lo(x, grid)
     hi = scan_hi(x, grid)
     s = wp.vec4()
@@ -44,7 +42,16 @@ def sample_points(points: wp.array(dtype=wp.vec3), pos: wp.array(dtype=wp.vec4),
                             s[2] += vw
                         else:
                             s[3] += vel[j][3] * vw
-    out[k] = s
+    return s
+
+
+@wp.kernel
+def sample_points(points: wp.array(dtype=wp.vec3), pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                  phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+                  rows: wp.array(dtype=PhaseRow), three_d: int, out: wp.array(dtype=wp.vec4)):
+    """out[k] = point_sums at point k."""
+    k = wp.tid()
+    out[k] = point_sums(points[k], pos, vel, phase, starts, grid, sim, rows)
 
 
 @wp.kernel

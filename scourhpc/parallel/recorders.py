@@ -44,6 +44,16 @@ class ParallelRecorders(Recorders):
         self.probes = OwnedSampler(self.probes, solver)
         if self.profile_cols is not None:
             self.profile_cols.sampler = OwnedSampler(self.profile_cols.sampler, solver)
+        if self.walls is not None:
+            self._own_walls(solver)
+
+    def _own_walls(self, solver) -> None:
+        """Wall-sensor points the same way: ownership taken at each sample (the cuts move with rebalancing),
+        the queued sums of a buffer allreduced at once when it is drained (every rank drains together)."""
+        w = self.walls
+        x = w.samples[:, solver.axis].astype(np.float64)
+        w.owners = lambda: decomp.owners(x, solver.cuts) == solver.comm.rank
+        w.reduce = lambda s: solver.comm.allreduce(s.ravel(), "sum").reshape(s.shape)
 
     def _largest(self, x: float) -> float:
         return float(self.solver.comm.allreduce(x, "max")[0])

@@ -578,6 +578,10 @@ class ParallelSolver(Migration, OverlapBand, Solver):
             if sched.due("gauge", t, final):
                 with self._wall("record"):
                     rec.sample_gauges(t, self.state, self.cells.starts)
+            walls = sched.wall_due(t, final)
+            if walls is not None:
+                with self._wall("record"):
+                    rec.sample_walls(t, walls, self.state, self.cells.starts)
             if sched.profile_due(t):
                 with self._wall("record"):
                     rec.sample_profiles(t, self.state, self.cells.starts)

@@ -51,7 +51,8 @@ def _save(fig, path: Path) -> Path:
 
 
 def plot_gauges(ds, out: Path, title: str) -> list[Path]:
-    """gauges.png: water level per gauge and the surge front; probes.png: pressure per probe."""
+    """gauges.png: water level per gauge and the surge front; probes.png: pressure per probe and a panel per wall
+    sensor (raw and filtered traces)."""
     plt = _pyplot()
     paths = []
     t = ds["time"].values
@@ -71,14 +72,38 @@ def plot_gauges(ds, out: Path, title: str) -> list[Path]:
         axes[0, 0].set_title(f"{title}: gauges")
         axes[-1, 0].set_xlabel("time [s]")
         paths.append(_save(fig, out / "gauges.png"))
-    if "pressure" in ds and ds["pressure"].size:
-        fig, ax = plt.subplots(figsize=(7, 3.2))
-        for p in ds["probe"].values:
-            ax.plot(t, ds["pressure"].sel(probe=p).values, label=str(p))
-        ax.legend(fontsize=7, loc="best")
-        ax.set(xlabel="time [s]", ylabel=f"pressure [{ds['pressure'].attrs.get('units', 'Pa')}]",
-               title=f"{title}: probes")
-        ax.grid(alpha=0.3)
+    walls = "wall_pressure" in ds and ds["wall_pressure"].size
+    probes = "pressure" in ds and ds["pressure"].size
+    if probes or walls:
+        # probes.png: the pressure probes (if any) above one panel per wall sensor, raw (thin) and filtered (bold)
+        names = list(ds["wall_probe"].values) if walls else []
+        n = int(bool(probes)) + len(names)
+        fig, axes = plt.subplots(n, 1, figsize=(7, 2.8 * n), sharex=True, squeeze=False)
+        k = 0
+        if probes:
+            ax = axes[0, 0]
+            for p in ds["probe"].values:
+                ax.plot(t, ds["pressure"].sel(probe=p).values, label=str(p))
+            ax.legend(fontsize=7, loc="best")
+            ax.set(ylabel=f"pressure [{ds['pressure'].attrs.get('units', 'Pa')}]", title=f"{title}: probes")
+            ax.grid(alpha=0.3)
+            k = 1
+        for name in names:
+            ax = axes[k, 0]
+            raw = ds["wall_pressure"].sel(wall_probe=name)
+            ok = np.isfinite(raw.values)
+            tw = ds["wall_time"].values[ok]
+            ax.plot(tw, raw.values[ok], lw=0.5, color="0.55", label="raw")
+            if "wall_pressure_filtered" in ds:
+                f = ds["wall_pressure_filtered"].sel(wall_probe=name).values[ok]
+                win = float(ds["wall_filter_window"].sel(wall_probe=name))
+                if np.isfinite(f).any():
+                    ax.plot(tw, f, lw=1.5, color="C0", label=f"{win * 1e3:g} ms moving average")
+            ax.set(ylabel="wall pressure [Pa]", title=f"{title}: wall sensor {name}")
+            ax.legend(fontsize=7, loc="best")
+            ax.grid(alpha=0.3)
+            k += 1
+        axes[-1, 0].set_xlabel("time [s]")
         paths.append(_save(fig, out / "probes.png"))
     return paths
 

@@ -695,6 +695,11 @@ def _wall_probes(top: _Table, dim: int, dx: float, h_over_dx: float, dlo, dhi, w
             raise SceneError(f"{where}.position = {list(pos)} ({name}) is on no wall face (none within dx/2 = "
                              f"{0.5 * dx:g} m); put it on a face of a [[walls]] entry, e.g. x = the tank's max[0] "
                              "for its x+ side")
+        half = 0.5 * diameter
+        if not any(all(f[3][b] - tol <= pos[b] - half and pos[b] + half <= f[4][b] + tol for b in range(dim)
+                       if b != f[1]) for f in on):
+            raise SceneError(f"{where}.diameter = {diameter:g} m ({name}): the sensor reaches past the edge of its "
+                             "face; move its centre at least diameter/2 from the edge or make it smaller")
         if not any(nrm[f[1]] * f[5] > 0.9 for f in on):
             want = ", ".join(f"{'+' if f[5] > 0 else '-'}{AXES[f[1]]} ({f[0]})" for f in on)
             raise SceneError(f"{where}.normal = {list(nrm)} ({name}) does not point into the fluid from its face; use "

@@ -322,3 +322,26 @@ def test_plot_has_a_panel_per_wall_sensor(tmp_path, monkeypatch):
     plot.plot_gauges(w.dataset(), tmp_path, "s")
     plt.close("all")
     assert seen == [("probes.png", 2)]
+
+
+def test_resume_in_place_keeps_the_wall_trace_bit_for_bit(tmp_path):
+    """A run stopped at a snapshot and resumed in place writes the same wall samples as the run never stopped:
+    the samples up to the snapshot are taken back from gauges.nc and the sensors' timetable booked from them."""
+    import tomli_w
+
+    from scourhpc.cli import main
+
+    d = _tank(dx=0.04, end=0.04)
+    d["domain"]["min"], d["domain"]["max"] = [-0.15, -0.15], [0.55, 0.6]
+    d["output"]["snapshot_interval"] = 0.02
+    scene = tmp_path / "tank.toml"
+    scene.write_bytes(tomli_w.dumps(d).encode())
+    base = ["run", str(scene), "--device", "cpu", "--no-progress"]
+    assert main([*base, "--out", str(tmp_path / "full")]) == 0
+    assert main([*base, "--out", str(tmp_path / "part"), "--end-time", "0.02"]) == 0
+    assert main([*base, "--resume", str(tmp_path / "part"), "--end-time", "0.04"]) == 0
+    with xr.open_dataset(tmp_path / "full" / "gauges.nc") as a, xr.open_dataset(tmp_path / "part" / "gauges.nc") as b:
+        assert a.sizes["wall_time"] == 9
+        np.testing.assert_array_equal(a["wall_time"].values, b["wall_time"].values)
+        np.testing.assert_array_equal(a["wall_pressure"].values, b["wall_pressure"].values)
+        np.testing.assert_array_equal(a["wall_pressure_filtered"].values, b["wall_pressure_filtered"].values)

@@ -166,6 +166,10 @@ def summary(scene) -> list[str]:
     lines.append("effects")
     for e in effects:
         lines.append(f"  {e.name:22s} {e.reason}")
+    if scene.wall_probes:  # recorders, not effects: sampled on the device at their own rates (wallprobes.py)
+        rates = sorted({w.interval for w in scene.wall_probes})
+        lines.append(f"wall probes  {len(scene.wall_probes)} ({', '.join(w.name for w in scene.wall_probes)}), every "
+                     f"{', '.join(f'{r:g}' for r in rates)} s: {math.ceil(scene.end_time / rates[0])} samples")
     bpp = 24 + 16 + 16 + 4 + 4  # posd, pos, vel, phase, id
     bpp = 2 * bpp + 24 + 16 + 12 + 4 + 16  # double buffers, step-start copy, rates, sort keys
     if plan.laminar:

@@ -345,3 +345,20 @@ def test_resume_in_place_keeps_the_wall_trace_bit_for_bit(tmp_path):
         np.testing.assert_array_equal(a["wall_time"].values, b["wall_time"].values)
         np.testing.assert_array_equal(a["wall_pressure"].values, b["wall_pressure"].values)
         np.testing.assert_array_equal(a["wall_pressure_filtered"].values, b["wall_pressure_filtered"].values)
+
+
+def test_check_names_the_wall_probes():
+    r = subprocess.run([sys.executable, "-m", "scourhpc", "check", "wallimpact2d"], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "wall probes  4 (S3mm, S15mm, S30mm, S80mm), every 0.0005 s: 1400 samples" in r.stdout
+
+
+def test_wallimpact2d_is_the_issue_geometry():
+    from scourhpc.scene import load_scene
+
+    s = load_scene("wallimpact2d")
+    fluid, tank = s.fluid[0], s.walls[0]
+    assert (fluid.min, fluid.max) == ((0.0, 0.0), (0.6, 0.3)) and tank.max[0] == 1.61
+    assert [w.position for w in s.wall_probes] == [(1.61, z) for z in (0.003, 0.015, 0.030, 0.080)]
+    assert all(w.normal == (-1.0, 0.0) and w.filter_window == 0.005 for w in s.wall_probes)

@@ -110,6 +110,8 @@ def _main(argv: list[str]) -> int:
         if args.cmd == "plot":
             return cmd_plot(args)
     except SceneError as e:
+        if _under_mpi() and _mpi_rank() > 0:  # every rank reads the same bad input: rank 0 says it, once
+            return EXIT_INPUT
         return _die(str(e))
     return EXIT_FAIL
 

@@ -524,3 +524,6 @@ def test_two_ranks_resume_and_stop_signal_on_one_rank_are_bit_for_bit(tmp_path):
     # an end time before the snapshot's: exit 2 on every rank, said once
     r = mpirun(2, run, [*coarse, "--end-time", "0.01", "--resume", str(run)])
     assert r.returncode == 2 and r.stderr.count("scourhpc: error:") == 1 and "--end-time after" in r.stderr, r.stderr
+    # any other bad input too (a bad --set): one line, exit 2 on every rank
+    r = mpirun(2, tmp_path / "bad_set", ["dambreak2d", "--set", "scene.dx=-1.0"])
+    assert r.returncode == 2 and r.stderr.count("scourhpc: error:") == 1 and "scene.dx" in r.stderr, r.stderr

@@ -71,25 +71,30 @@ def start(run_dir: Path, pid: int | None = None) -> subprocess.Popen | None:
         return None  # a run without a watcher still runs; only a SIGKILL would leave it "running"
 
 
-def status(run_dir: Path) -> str | None:
+def status(run_dir: Path) -> tuple[str | None, float]:
+    """run.json's status and modification time (None, 0 where there is none yet)."""
+    path = run_dir / "run.json"
     try:
-        return json.loads((run_dir / "run.json").read_text()).get("status")
+        return json.loads(path.read_text()).get("status"), path.stat().st_mtime
     except (OSError, ValueError):
-        return None
+        return None, 0.0
 
 
 def main(argv: list[str]) -> int:
     run_dir, pid = Path(argv[0]), int(argv[1])
-    seen_running = False  # a run.json left by an earlier run (a resume in place) says nothing about this one
+    t0 = time.time()
+    # a run.json left by an earlier run (a resume in place) says nothing about this one: a final status counts
+    # once this run has said "running", or was written after the watcher started (a run shorter than a poll)
+    seen_running = False
     n = 0
     while alive(pid):
         time.sleep(POLL_S)
         n += 1
         if n % 5 == 0:  # once a second: a run that has ended by itself needs no watcher
-            st = status(run_dir)
+            st, mtime = status(run_dir)
             if st == "running":
                 seen_running = True
-            elif seen_running and st is not None:
+            elif st is not None and (seen_running or mtime > t0):
                 return 0
     time.sleep(POLL_S)  # a final write in flight (the atomic rename) lands first
     mark_failed(run_dir)

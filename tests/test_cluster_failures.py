@@ -176,3 +176,20 @@ def test_the_watcher_leaves_a_finished_run_alone_and_goes(tmp_path):
     assert watch.mark_failed(tmp_path)
     info = _status(tmp_path)
     assert info["status"] == "failed" and "rank 0's process" in info["error"]
+
+
+def test_the_watcher_of_a_run_shorter_than_its_poll_goes_too(tmp_path):
+    """A run that starts and ends between two polls (never seen "running") wrote a final run.json after the watcher
+    started: the watcher goes; a final run.json older than the watcher (a resume in place) does not send it away."""
+    (tmp_path / "run.json").write_text(json.dumps({"status": "interrupted", "ranks": 1}))  # the earlier run's
+    time.sleep(0.05)
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        w = watch.start(tmp_path, sleeper.pid)
+        time.sleep(2.5)
+        assert w.poll() is None  # the stale status is not this run's end
+        (tmp_path / "run.json").write_text(json.dumps({"status": "completed", "ranks": 1}))
+        w.wait(timeout=10)
+    finally:
+        sleeper.kill()
+        sleeper.wait()

@@ -476,6 +476,8 @@ def _fake_tool(bindir: Path, name: str, record: Path, stdout: str = "") -> None:
     tool.write_text(f"""#!/bin/bash
 printf '%s\\n' "{name} $*" >> {record}
 for a in "$@"; do if [ -f "$a" ] && [[ "$a" == *.sh ]]; then cp "$a" {record}.{name}.script; fi; done
+# a real qsub reads a script piped to it; one that exits first gave the piping sed a SIGPIPE (exit 141) under load
+if [ "{name}" = qsub ] && [ -p /dev/stdin ]; then timeout 5 cat > /dev/null; fi
 echo "{stdout}"
 """)
     tool.chmod(0o755)

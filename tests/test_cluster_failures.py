@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -21,24 +20,14 @@ import pytest
 
 from scourhpc import watch
 
+sys.path.insert(0, str(Path(__file__).resolve().parent / "stability"))
+from stab_common import mpi_ready, mpiexec  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 LONG = ["dambreak2d", "--end-time", "5.0", "--device", "cpu", "--no-progress"]
 
 
-def _mpiexec() -> str | None:
-    cand = Path(sys.executable).parent / "mpiexec"
-    return str(cand) if cand.exists() else shutil.which("mpiexec")
-
-
-def _mpi_ready() -> bool:
-    try:
-        import mpi4py  # noqa: F401
-    except ImportError:
-        return False
-    return _mpiexec() is not None
-
-
-mpi = pytest.mark.skipif(not _mpi_ready(), reason="needs mpi4py and an mpiexec (pip install mpich)")
+mpi = pytest.mark.skipif(not mpi_ready(), reason="needs mpi4py and an mpiexec (pip install mpich)")
 
 
 def _env(extra: dict[str, str] | None = None) -> dict[str, str]:
@@ -51,7 +40,7 @@ def _env(extra: dict[str, str] | None = None) -> dict[str, str]:
 def _launch(out: Path, n: int | None, args: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "scourhpc", "run", *args, "--out", str(out)]
     if n is not None:
-        cmd = [_mpiexec(), "-n", str(n), *cmd]
+        cmd = [mpiexec(), "-n", str(n), *cmd]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
                             env=_env(env))
 

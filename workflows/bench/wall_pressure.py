@@ -24,6 +24,7 @@ import os
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -105,16 +106,21 @@ def main() -> None:
     ap.add_argument("--fine-default-only", action="store_true")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", type=Path, default=Path("runs/bench_wall_pressure"))
+    ap.add_argument("--jobs", type=int, default=1, help="members run side by side (a GPU is launch-bound at 2-D "
+                    "sizes: wall times are then shared ones)")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     end = a.end_T * T_SCALE
     rows = []
+    members = []
     for k, n in enumerate(a.dx_over_h):
         deltas, shifts = a.delta, a.shifting
         if k and a.fine_default_only:
             deltas, shifts = deltas[:1], shifts[:1]
-        for delta, shift, bnd in itertools.product(deltas, shifts, a.boundary):
-            row = run_one(a.out, H / n, delta, shift == "on", bnd, end, a.device)
+        members += [(H / n, delta, shift == "on", bnd)
+                    for delta, shift, bnd in itertools.product(deltas, shifts, a.boundary)]
+    with ThreadPoolExecutor(max(1, a.jobs)) as pool:  # each member is its own process: threads only wait
+        for row in pool.map(lambda m: run_one(a.out, *m, end, a.device), members):
             rows.append(row)
             print(table([row]).splitlines()[-1], flush=True)
             (a.out / "wall_pressure.json").write_text(json.dumps(rows, indent=1))

@@ -5,6 +5,8 @@ Layout of the result (documented in workflows/README.md):
   zip sweeps or loose run directories: one `member` dimension with the parameters as coordinates on it.
 - gauges: water_level(..., time, gauge) [m], pressure(..., time, probe) [Pa], front_position(..., time) [m]
   on the time axis of the first completed member (others linearly interpolated onto it) or the union.
+- wall sensors: wall_pressure / wall_pressure_filtered(..., wall_time, wall_probe) [Pa] on their own time axis
+  (sampled at the sensors' rate, aligned as the gauges are; the filter window stays an attribute).
 - profiles: bed_level / free_surface(..., profile_time, section, x) [m], on the finest member's x grid
   (others interpolated) and their own time axis `profile_time` (profiles are often written less often).
 - per run: status, wall_time [s], steps, simulated_time [s], particles, ranks, device, exit_code,
@@ -31,8 +33,9 @@ from scourhpc.sweep.members import read_json, run_status
 from scourhpc.sweep.spec import ALIASES, RUN_KEYS, SweepError, name_from_key
 
 GAUGE_VARS = {"water_level": ("time", "gauge"), "pressure": ("time", "probe"), "front_position": ("time",)}
+WALL_VARS = {"wall_pressure": ("wall_time", "wall_probe"), "wall_pressure_filtered": ("wall_time", "wall_probe")}
 PROFILE_VARS = {"bed_level": ("time", "section", "x"), "free_surface": ("time", "section", "x")}
-LABEL_DIMS = ("gauge", "probe", "section")
+LABEL_DIMS = ("gauge", "probe", "wall_probe", "section")
 
 
 @dataclass
@@ -223,7 +226,8 @@ def _label_coords(runs: list[MemberRun], attr: str, dim: str, labels: list) -> d
         if dim not in ds.coords:
             ds = ds.assign_coords({dim: np.arange(ds.sizes[dim])})
         for name, v in ds.variables.items():
-            if name == dim or name in coords or v.dims != (dim,) or not name.startswith(f"{dim}_"):
+            ours = name.startswith(f"{dim}_") or name in ds.coords  # wall_normal_x, wall_filter_window, ...
+            if name == dim or name in coords or v.dims != (dim,) or not ours:
                 continue
             da = ds[name].reindex({dim: labels})
             coords[name] = (dim, np.asarray(da.values), dict(v.attrs))
@@ -295,6 +299,18 @@ def collect(paths: list[str | Path], *, time_axis: str = "first", x: np.ndarray 
         if dim in ds.dims:
             ds = ds.assign_coords({dim: (dim, targets[dim].astype(str))})
             ds = ds.assign_coords(_label_coords(good, "gauges", dim, list(targets[dim])))
+
+    # ---- wall sensors on their own time axis (kHz samples: not put on the gauges' axis)
+    w_axes = [r.gauges["wall_time"].values for r in good if r.gauges is not None and "wall_time" in r.gauges.coords]
+    if w_axes:
+        wt = common_axis(w_axes, time_axis)
+        wtargets = {"wall_time": wt, "wall_probe": np.array(_labels(good, "gauges", "wall_probe"), dtype=object)}
+        _fill(ds, good, pos, shape, lead_dims, "gauges", WALL_VARS, wtargets, {"wall_time"}, {},
+              keep=("filter", "filter_window", "filter_window_units"))
+        ds = ds.assign_coords(wall_time=("wall_time", wt, _attrs_of(good, "gauges", "wall_time", {"units": "s"})),
+                              wall_probe=("wall_probe", wtargets["wall_probe"].astype(str)))
+        ds = ds.assign_coords(_label_coords(good, "gauges", "wall_probe", list(wtargets["wall_probe"])))
+        notes["wall_time_alignment"] = _axis_note(w_axes, time_axis, "wall-sensor time", good)
 
     # ---- profiles on the finest (or given) x grid and their own time axis
     profs = [r.profiles for r in good if r.profiles is not None]
@@ -376,7 +392,7 @@ def _attrs_of(good: list[MemberRun], attr: str, var: str, default: dict) -> dict
 
 def _fill(ds: xr.Dataset, good: list[MemberRun], pos: dict, shape: tuple, lead_dims: tuple, attr: str,
           spec: dict[str, tuple], targets: dict[str, np.ndarray], interp_dims: set[str],
-          rename: dict[str, str]) -> None:
+          rename: dict[str, str], keep: tuple[str, ...] = ()) -> None:
     for var, vdims in spec.items():
         have = [r for r in good if getattr(r, attr) is not None and var in getattr(r, attr)]
         if not have:
@@ -392,7 +408,7 @@ def _fill(ds: xr.Dataset, good: list[MemberRun], pos: dict, shape: tuple, lead_d
                 raise SweepError(f"{r.dir}: {var} has dims {da.dims}, expected {vdims}")
             arr[pos[r.name]] = _align(da, targets, interp_dims)
         out_dims = lead_dims + tuple(rename.get(d, d) for d in vdims)
-        attrs = {k: v for k, v in first.attrs.items() if k in ("units", "long_name", "standard_name")}
+        attrs = {k: v for k, v in first.attrs.items() if k in ("units", "long_name", "standard_name", *keep)}
         ds[var] = (out_dims, arr, attrs)
 
 

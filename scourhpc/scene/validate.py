@@ -1,0 +1,121 @@
+"""TOML dict -> validated Scene. Each key's type, default and bounds come from its declaration in
+scourhpc/params (through Table.take); what is checked here is what relates keys to each other. Every problem
+is one SceneError naming the key and the fix."""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+from scourhpc.params import SEDIMENT_EFFECTS, TOP_KEYS, SceneError, did_you_mean
+from scourhpc.scene.blocks import AXES, check_sizes, fluid_blocks, sampling, wall_probes, walls_of
+from scourhpc.scene.table import Table, box
+from scourhpc.scene.types import Output, Phase, Physics, Scene, Section, Stability
+
+
+def _fields(t: Table, ctx: dict[str, Any], kind: str = "") -> dict[str, Any]:
+    """Every declared key of the table that applies (to a phase of `kind`), by the dataclass field it lands in;
+    each value joins `ctx` under its key's name, for the defaults derived from it."""
+    out = {}
+    for name, p in t.params.items():
+        if p.only and p.only != kind:
+            continue
+        out[p.lands.split(".", 1)[1]] = ctx[name] = t.take(name)
+    return out
+
+
+def _phases(top: Table) -> list[Phase]:
+    ptab = top.get("phases", dict)
+    if not ptab:
+        raise SceneError("phases: no phase declared; add e.g. [phases.water] with kind = \"liquid\"")
+    phases = []
+    for i, (pname, pd) in enumerate(ptab.items()):
+        t = Table(pd, f"phases.{pname}", "phases.*")
+        kind = t.take("kind")
+        ph = Phase(name=pname, index=i, **_fields(t, {}, kind))
+        t.done(kind)
+        phases.append(ph)
+    return phases
+
+
+def _physics(top: Table, phases: list[Phase], has_sed: bool) -> Physics:
+    t = Table(top.get("physics", dict, {}), "physics", ctx={"has_sediment": has_sed, "n_phases": len(phases)})
+    f = _fields(t, t.ctx)
+    t.done()
+    sed = {k: f.pop(f"sediment['{k}']") for k in SEDIMENT_EFFECTS}
+    for k, v in sed.items():
+        if v and not has_sed:
+            raise SceneError(f"physics.{k} = true: this scene has no sediment phase to apply it to; remove the key "
+                             "or add a [phases.<name>] with kind = \"sediment\"")
+    physics = Physics(sediment=sed, **f)
+    if physics.interface_viscosity and not (len(phases) > 1 and physics.viscosity == "laminar"):
+        raise SceneError("physics.interface_viscosity = true couples two phases in the stress form; it needs two or "
+                         "more [phases] and physics.viscosity = \"laminar\" (or remove the key)")
+    for p in phases:
+        if p.kind == "sediment" and sed["seepage"] and p.permeability == 0.0 and p.d50 == 0.0:
+            raise SceneError(f"phases.{p.name}: physics.seepage needs a permeability (hydraulic conductivity, m/s) "
+                             "or a d50 (m); give one, or set physics.seepage = false")
+    if has_sed and (sed["rheology"] or sed["yield"]) and physics.viscosity != "laminar":
+        raise SceneError("physics.viscosity: the sediment rheology needs the stress form; set it to \"laminar\"")
+    if physics.gradient_correction and physics.viscosity != "laminar":
+        raise SceneError("physics.gradient_correction = true corrects the strain rate of the stress form; it needs "
+                         "physics.viscosity = \"laminar\"")
+    if physics.les and physics.viscosity != "laminar":
+        raise SceneError("physics.les = true needs physics.viscosity = \"laminar\" (LES adds to the stress form)")
+    return physics
+
+
+def validate(d: dict) -> Scene:
+    top = Table(d, "")
+    for k in d:
+        if k not in TOP_KEYS:
+            raise SceneError(f"{k}: unknown table{did_you_mean(k, TOP_KEYS)} (known: {', '.join(TOP_KEYS)})")
+    ctx: dict[str, Any] = {}
+    s = Table(top.get("scene", dict), "scene", ctx=ctx)
+    sc = _fields(s, ctx)
+    s.done()
+    dim, dx, end_time = sc["dim"], sc["dx"], sc["end_time"]
+    ctx["h"] = sc["h_over_dx"] * dx
+
+    dom = Table(top.get("domain", dict), "domain", ctx=ctx)
+    dlo, dhi = box(dom, "domain")
+    periodic = tuple(dom.take("periodic"))
+    for ax in periodic:
+        if ax not in AXES[: dim - 1]:
+            raise SceneError(f"domain.periodic: '{ax}' is not a horizontal axis; use one of {list(AXES[:dim-1])}")
+    open_sides = tuple(dom.take("open"))
+    sides_ok = [f"{a}{sgn}" for a in AXES[:dim] for sgn in "-+"]
+    for sd in open_sides:
+        if sd not in sides_ok:
+            raise SceneError(f"domain.open: '{sd}' is not a side; use {', '.join(sides_ok)}")
+    dom.done()
+    tol = 1e-9 * max(1.0, max(abs(x) for x in dlo + dhi))
+
+    phases = _phases(top)
+    fluid = fluid_blocks(top, ctx, [p.name for p in phases], dlo, dhi, tol)
+    walls = walls_of(top, ctx, sides_ok, fluid, dlo, dhi, tol)
+    gauges, probes, sections = sampling(top, ctx, dlo, dhi, tol)
+
+    o = Table(top.get("output", dict, {}), "output", ctx=ctx)
+    out = Output(**_fields(o, ctx))
+    out.profile_times = tuple(out.profile_times)
+    o.done()
+    for tp in out.profile_times:
+        if not isinstance(tp, int | float) or not 0 <= tp <= end_time:
+            raise SceneError(f"output.profile_times: {tp!r} must be a time in [0, scene.end_time = {end_time}]; to "
+                             "stop a scene early use `scourhpc run --end-time T`, which skips the profile times past T")
+    if out.profile_times and not sections:
+        sections = [Section(name="centre", y=math.nan if dim == 2 else 0.5 * (dlo[1] + dhi[1]))]
+
+    physics = _physics(top, phases, any(p.kind == "sediment" for p in phases))
+    st = Table(top.get("stability", dict, {}), "stability", ctx=ctx)
+    stab = Stability(**_fields(st, ctx))
+    st.done()
+
+    probes_w = wall_probes(top, ctx, dlo, dhi, walls, out.gauge_interval, tol)
+    check_sizes(dim, dx, sc["h_over_dx"], dlo, dhi, fluid, walls)
+    return Scene(**sc, domain_min=dlo, domain_max=dhi, periodic=periodic, open_sides=open_sides, phases=phases,
+                 fluid=fluid, walls=walls, gauges=gauges, probes=probes, sections=sections, output=out,
+                 physics=physics, stability=stab, wall_probes=probes_w, raw=copy.deepcopy(d))
+

@@ -11,8 +11,10 @@ import warp as wp
 from scourhpc.build import Particles
 from scourhpc.effects.kernel import alpha_d
 from scourhpc.effects.plug_anchor import FLOATING
-from scourhpc.kernels.interactions import PhaseRow, Sim, fast_math_for, make_passes
+from scourhpc.kernels.interactions import fast_math_for, make_passes
 from scourhpc.kernels.neighbours import Grid, gather
+from scourhpc.kernels.rows import PhaseRow, Sim
+from scourhpc.params import ROW_FIELDS
 from scourhpc.phases import PhaseTable, build_table
 from scourhpc.plan import resolve
 from scourhpc.scene import Scene
@@ -52,14 +54,10 @@ class Model:
         rows = []
         for k in range(t.n):
             r = PhaseRow()
-            r.rho0, r.b, r.gamma, r.c0 = t.rho0[k], t.B[k], t.gamma[k], t.c0[k]
-            r.mass, r.mu, r.mobile, r.rho_min, r.delta = t.mass[k], t.mu[k], t.mobile[k], t.rho_min[k], t.delta[k]
-            r.kind = int(t.kind[k])
-            r.sed, r.alpha_dp, r.kappa_dp = t.sed[k], t.alpha_dp[k], t.kappa_dp[k]
-            r.hbp_m, r.hbp_n = t.hbp_m[k], t.hbp_n[k]
-            r.b_pore, r.gamma_pore, r.darcy, r.c_threshold = t.b_pore[k], t.gamma_pore[k], t.darcy[k], t.c_threshold[k]
-            r.mu_liquid, r.les = t.mu_liquid[k], t.les[k]
-            r.mu_max, r.porosity = t.mu_max[k], t.porosity[k]
+            for c in ROW_FIELDS:  # the table's columns, by the registry (params/columns.py)
+                if c.table:
+                    setattr(r, c.row, c.dtype(getattr(t, c.table)[k]))
+            # the two row-only fields follow from the effect plan
             r.skel_floor = float(t.sed[k] > 0.5 and self.plan.yield_dp)
             r.b_floor = t.b_pore[k] if self.plan.pore_pressure else 0.0
             rows.append(r)

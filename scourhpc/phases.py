@@ -6,6 +6,7 @@ scourhpc/params/columns.py; what is computed here is how a column follows from t
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from scourhpc.effects import eos

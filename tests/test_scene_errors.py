@@ -7,28 +7,16 @@ import sys
 import pytest
 import tomli_w
 
-from scourhpc.scene import SceneError, load_scene_dict, validate
+from scourhpc.scene import DELETE, SceneError, load_scene_dict, set_key, validate
 
 BASE = load_scene_dict("dambreak2d")
 
 
 def _set(d, path, value):
     d = copy.deepcopy(d)
-    node = d
-    keys = path.split(".")
-    for k in keys[:-1]:
-        node = node[int(k)] if isinstance(node, list) else node[k]
-    last = keys[-1]
-    if value is DELETE:
-        del node[last]
-    elif isinstance(node, list):
-        node[int(last)] = value
-    else:
-        node[last] = value
+    set_key(d, path, value)
     return d
 
-
-DELETE = object()
 
 CASES = [
     ("scene.dx", -0.01, "scene.dx = -0.01: must be > 0"),

@@ -81,6 +81,11 @@ def to_jsonable(obj: Any) -> Any:
 
 def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:
     """Write ``obj`` as indented JSON (key order kept) atomically; numpy values become plain Python values."""
-    text = json.dumps(to_jsonable(obj), indent=2, sort_keys=False, default=str, allow_nan=False) + "\n"
+    write_text_atomic(path, json.dumps(to_jsonable(obj), indent=2, sort_keys=False, default=str, allow_nan=False)
+                      + "\n")
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically: a reader, or an interrupted writer, never sees half a file."""
     with atomic_write(path, "w") as tmp:
         Path(tmp).write_text(text, encoding="utf-8")

@@ -28,7 +28,7 @@ PHASE: list[Param] = [
           only="sediment", eq="eq. 3.29"),
     Param("phases.*.yield_fit", str, "compression", "", "Drucker-Prager cone fitted to Mohr-Coulomb in triaxial "
           "compression or plane strain", "Phase.yield_fit", choices=("compression", "plane_strain"),
-          column="alpha_dp, kappa_dp", only="sediment", sweep=False, eq="eq. 3.29"),
+          column="alpha_dp, kappa_dp", only="sediment", eq="eq. 3.29"),
     Param("phases.*.hbp_m", float, 100.0, "s", "Papanastasiou exponential growth m", "Phase.hbp_m", POSITIVE,
           column="hbp_m", only="sediment", alias="m", eq="eq. 3.35"),
     Param("phases.*.hbp_n", float, 1.0, "1", "Herschel-Bulkley power-law index n", "Phase.hbp_n", POSITIVE,

@@ -32,7 +32,7 @@ def _row(p: Param) -> str:
         check = ", ".join(f"`{c}`" if isinstance(c, str) else str(c) for c in p.choices)
     if p.length:
         check = f"{p.length} numbers" if p.length != "2" else "2 numbers"
-    doc = p.doc + (f" ({p.eq})" if p.eq else "") + (f"; sediment only" if p.only else "")
+    doc = p.doc + (f" ({p.eq})" if p.eq else "") + ("; sediment only" if p.only else "")
     lands = f"`{p.lands}`" + (f" → column `{p.column}`" if p.column else "")
     return (f"| `{p.name}` | {_cell(p.default_text())} | {p.units} | {_cell(check)} | {_cell(doc)} | {lands} | "
             f"{'yes' + (f' (`{p.alias}`)' if p.alias else '') if p.sweep else 'no'} |")

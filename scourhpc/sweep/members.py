@@ -20,6 +20,7 @@ from typing import Any
 
 import tomli_w
 
+from scourhpc.scene import SceneError, load_scene_dict, set_key
 from scourhpc.sweep.spec import SweepError, SweepSpec
 
 MAX_NAME = 120
@@ -105,57 +106,19 @@ def load_base(spec: SweepSpec) -> dict:
             except tomllib.TOMLDecodeError as e:
                 raise SweepError(f"base scene {spec.base}: invalid TOML: {e}") from None
     try:
-        from scourhpc import scene as scene_mod
-    except ImportError as e:
-        raise SweepError(f"base {spec.base!r}: built-in scenes need scourhpc.scene ({e}); "
-                         f"give a scene file path instead") from None
-    try:
-        return scene_mod.load_scene_dict(spec.base)
+        return load_scene_dict(spec.base)
     except Exception as e:  # SceneError or a missing case; the message names it
         raise SweepError(f"base {spec.base!r}: {e}") from None
 
 
-def set_key(d: dict, key: str, value: Any) -> None:
-    """Set a dotted key in a nested dict; phases must exist in the base, other tables are created.
-
-    A numeric part indexes an array of tables of the base scene ("fluid.0.max" is the first [[fluid]]).
-    """
-    parts = key.split(".")
-    node: Any = d
-    for depth, part in enumerate(parts):
-        where = ".".join(parts[:depth + 1])
-        last = depth == len(parts) - 1
-        if isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
-                raise SweepError(f"{key}: {'.'.join(parts[:depth])} has {len(node)} entries; "
-                                 f"{part!r} is not an index of one")
-            if last:
-                node[int(part)] = value
-                return
-            node = node[int(part)]
-            continue
-        if not isinstance(node, dict):
-            raise SweepError(f"{key}: {'.'.join(parts[:depth])} is a value, not a table")
-        if last:
-            old = node.get(part)
-            if isinstance(old, dict) or (isinstance(old, list) and any(isinstance(x, dict) for x in old)):
-                raise SweepError(f"{key}: is a table in the base scene, not a value")
-            node[part] = value
-            return
-        if part not in node:
-            if depth == 1 and parts[0] == "phases":
-                have = ", ".join(sorted(node)) or "none"
-                raise SweepError(f"{key}: the base scene has no phase {part!r} (phases: {have})")
-            if parts[depth + 1].isdigit():
-                raise SweepError(f"{key}: the base scene has no array {where!r}")
-            node[part] = {}
-        node = node[part]
-
-
 def member_scene(base: dict, member: Member) -> dict:
+    """The base scene with the member's values (strict: a member differs from its base only in values)."""
     d = copy.deepcopy(base)
     for k, v in member.sets.items():
-        set_key(d, k, v)
+        try:
+            set_key(d, k, v, strict=True)
+        except SceneError as e:
+            raise SweepError(str(e)) from None
     return d
 
 
@@ -164,10 +127,11 @@ def scene_text(scene: dict) -> str:
 
 
 def atomic_write(path: Path, text: str) -> None:
-    # a reader (or an interrupted sweep) never sees half a file
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    """`text` to `path` by the package's one atomic writer (scourhpc/io/atomic.py), imported on first use:
+    scourhpc.io loads netCDF and HDF5 (~1.5 s) that planning a sweep does not need."""
+    from scourhpc.io.atomic import write_text_atomic
+
+    write_text_atomic(path, text)
 
 
 def member_info(spec: SweepSpec, member: Member, scene_sha: str) -> dict:

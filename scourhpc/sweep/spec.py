@@ -42,44 +42,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from scourhpc import params as registry
+from scourhpc.sweep.errors import SweepError
+from scourhpc.sweep.values import expand_values
 
-class SweepError(Exception):
-    """Bad sweep file or sweep input; the message is meant for the user (one line)."""
-
-
-# Short names for the first-class parameters: name -> (scene key template, units, long name).
-# m, n, c live in a phase table, so their key needs the phase name.
+# Short names for the first-class parameters, from the registry (scourhpc/params: Param.alias):
+# name -> (scene key template, units, long name). m, n, c live in a phase table, so their key needs the phase name.
 ALIASES: dict[str, tuple[str, str, str]] = {
-    "m": ("phases.{phase}.hbp_m", "s", "HBP exponential growth parameter m"),
-    "n": ("phases.{phase}.hbp_n", "1", "HBP power-law index n"),
-    "c": ("phases.{phase}.cohesion", "Pa", "cohesion c"),
-    "dx": ("scene.dx", "m", "initial particle spacing dx"),
-}
+    a: (p.key.replace("*", "{phase}"), p.units, p.doc) for a, p in registry.aliases().items()}
 # Parameters that are not scene keys but how a member is run.
 RUN_KEYS: dict[str, tuple[str, str]] = {
     "ranks": ("1", "MPI ranks"),
     "device": ("", "device"),
-}
-# Units of other common scene keys, so the collected coordinates carry them.
-KEY_UNITS: dict[str, str] = {
-    "scene.dx": "m",
-    "scene.end_time": "s",
-    "scene.h_over_dx": "1",
-    "scene.gravity": "m s-2",
-    "rho0": "kg m-3",
-    "viscosity": "Pa s",
-    "c0": "m s-1",
-    "gamma": "1",
-    "cohesion": "Pa",
-    "friction_angle": "degree",
-    "hbp_m": "s",
-    "hbp_n": "1",
-    "max_viscosity": "Pa s",
-    "porosity": "1",
-    "permeability": "m s-1",  # the hydraulic conductivity k of eq. 3.37 (scene.py)
-    "output.gauge_interval": "s",
-    "output.profile_interval": "s",
-    "output.snapshot_interval": "s",
 }
 
 SWEEP_KEYS = {"name", "base", "combine", "ranks", "device", "walltime", "end_time", "phase", "out",
@@ -195,96 +169,17 @@ def sanitize_dim(key: str) -> str:
     return re.sub(r"[^A-Za-z0-9_]", "_", "_".join(parts))
 
 
-def _expand_values(where: str, spec: Any) -> list:
-    """Values of one parameter from a list, {values}, {range, num[, spacing]} or {start, stop, step}."""
-    if isinstance(spec, list):
-        vals = spec
-    elif isinstance(spec, dict):
-        forms = [k for k in ("values", "range", "start") if k in spec]
-        if len(forms) != 1:
-            raise SweepError(f"{where}: give exactly one of 'values', 'range' (with 'num') or "
-                             f"'start'/'stop'/'step'")
-        form = forms[0]
-        if form == "values":
-            vals = spec["values"]
-            if not isinstance(vals, list):
-                vals = [vals]
-        elif form == "range":
-            vals = _linspace(where, spec)
-        else:
-            vals = _arange(where, spec)
-    else:
-        vals = [spec]
-    if not vals:
-        raise SweepError(f"{where}: no values")
-    for v in vals:
-        if isinstance(v, dict | list):
-            raise SweepError(f"{where}: values must be numbers, strings or booleans, got {v!r}")
-        if isinstance(v, float) and not math.isfinite(v):
-            raise SweepError(f"{where}: value {v!r} is not finite")
-    if len(set(map(repr, vals))) != len(vals):
-        raise SweepError(f"{where}: repeated values {vals!r}")
-    # one type per parameter, so a coordinate is homogeneous (ints mix into floats)
-    kinds = {"num" if isinstance(v, int | float) and not isinstance(v, bool) else type(v).__name__
-             for v in vals}
-    if len(kinds) > 1:
-        raise SweepError(f"{where}: mixed value types {vals!r}")
-    if kinds == {"num"} and any(isinstance(v, float) for v in vals):
-        vals = [float(v) for v in vals]
-    return list(vals)
-
-
-def _num(where: str, spec: dict, key: str) -> float:
-    v = spec.get(key)
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise SweepError(f"{where}: '{key}' must be a finite number, got {v!r}")
-    return float(v)
-
-
-def _linspace(where: str, spec: dict) -> list[float]:
-    # inclusive of both ends, like numpy.linspace/geomspace
-    rng = spec["range"]
-    if not (isinstance(rng, list) and len(rng) == 2):
-        raise SweepError(f"{where}: 'range' must be [first, last]")
-    a, b = _num(where, {"a": rng[0]}, "a"), _num(where, {"b": rng[1]}, "b")
-    num = spec.get("num")
-    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-        raise SweepError(f"{where}: 'range' needs an integer 'num' >= 1, got {num!r}")
-    spacing = spec.get("spacing", "linear")
-    if num == 1:
-        return [a]
-    if spacing == "linear":
-        vals = [a + (b - a) * i / (num - 1) for i in range(num)]
-    elif spacing == "log":
-        if a <= 0 or b <= 0:
-            raise SweepError(f"{where}: log spacing needs positive ends")
-        vals = [a * (b / a) ** (i / (num - 1)) for i in range(num)]
-    else:
-        raise SweepError(f"{where}: spacing must be 'linear' or 'log', got {spacing!r}")
-    vals[-1] = b
-    return [_tidy(v) for v in vals]
-
-
-def _arange(where: str, spec: dict) -> list[float]:
-    # stop is included when it lies on the step (within rounding), unlike numpy.arange
-    for k in ("stop", "step"):
-        if k not in spec:
-            raise SweepError(f"{where}: 'start' needs 'stop' and 'step'")
-    start, stop, step = (_num(where, spec, k) for k in ("start", "stop", "step"))
-    if step == 0 or (stop - start) * step < 0:
-        raise SweepError(f"{where}: step {step} does not lead from {start} to {stop}")
-    count = int(math.floor((stop - start) / step + 1e-9)) + 1
-    if count > 10000:
-        raise SweepError(f"{where}: {count} values; that is too many for a sweep")
-    vals = [_tidy(start + i * step) for i in range(count)]
-    if all(isinstance(spec[k], int) for k in ("start", "stop", "step")):
-        return [int(v) for v in vals]
-    return vals
-
-
-def _tidy(v: float) -> float:
-    # 0.1 + 2*0.1 -> 0.3, so member names and coordinates read as written
-    return float(f"{v:.12g}")
+def _check_scene_key(where: str, key: str, sweep: bool) -> None:
+    """A swept or [set] key must be declared in the registry (SCENE_KEYS.md), and a swept one sweepable."""
+    if key in RUN_KEYS:
+        return
+    p = registry.lookup(key)
+    if p is None:
+        raise SweepError(f"{where}: {key!r} is not a scene key{registry.suggest(key)}; the keys are listed in "
+                         "SCENE_KEYS.md")
+    if sweep and not p.sweep:
+        raise SweepError(f"{where}: {key!r} cannot be swept (it changes what the scene is, not a value of it); "
+                         "make one sweep per value")
 
 
 def _check_keys(where: str, d: dict, allowed: set[str]) -> None:
@@ -299,7 +194,7 @@ def _parameter(name: str, raw: Any, default_phase: str | None) -> Parameter:
     opts = raw if isinstance(raw, dict) else {}
     if opts:
         _check_keys(where, opts, PARAM_KEYS)
-    values = _expand_values(where, raw)
+    values = expand_values(where, raw)
     phase = opts.get("phase", default_phase)
     if name in ALIASES:
         template, units, long_name = ALIASES[name]
@@ -344,13 +239,8 @@ def _parameter(name: str, raw: Any, default_phase: str | None) -> Parameter:
 
 
 def key_units(key: str) -> str:
-    """Units of a scene key where known ('' otherwise); phase properties are matched by their last part."""
-    if key in KEY_UNITS:
-        return KEY_UNITS[key]
-    parts = key.split(".")
-    if len(parts) == 3 and parts[0] == "phases":
-        return KEY_UNITS.get(parts[2], "")
-    return ""
+    """SI units of a scene key, as its declaration in the registry gives them ('' for an undeclared key)."""
+    return registry.units(key)
 
 
 def name_from_key(key: str) -> str:
@@ -422,6 +312,8 @@ def parse_sweep(d: dict, base_dir: Path | None = None, source: str | None = None
         if p.key in {q.key for q in params if q is not p}:
             raise SweepError(f"[parameters]: scene key {p.key!r} swept twice")
         seen[p.name] = p.key
+    for p in params:
+        _check_scene_key(f"[parameters] {p.name}", p.key, sweep=True)
     if combine == "zip":
         lengths = {p.name: len(p.values) for p in params}
         if len(set(lengths.values())) > 1:
@@ -436,6 +328,7 @@ def parse_sweep(d: dict, base_dir: Path | None = None, source: str | None = None
             raise SweepError(f"[set] {k!r}: expected a dotted scene key like \"output.gauge_interval\"")
         if k in {p.key for p in params}:
             raise SweepError(f"[set] {k!r} is also swept in [parameters]")
+        _check_scene_key(f"[set] {k!r}", k, sweep=False)
     if end_time is not None and "scene.end_time" in {p.key for p in params}:
         raise SweepError("[sweep] end_time and a swept scene.end_time conflict")
 

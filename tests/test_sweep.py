@@ -148,7 +148,7 @@ def test_member_names():
     assert len(long) <= 120 and "~" in long
     assert long != member_name({f"p{i}": 0.123456788 for i in range(20)})
     with pytest.raises(SweepError, match="same folder name"):
-        expand(spec_of({"phases.a.s": ["x y", "x/y"]}))
+        expand(spec_of({"phases.a.yield_fit": ["x y", "x/y"]}))
 
 
 def test_member_scenes_and_restart_states(tmp_path):
@@ -367,15 +367,14 @@ def test_local_sweep_restart_and_failure(tmp_path, fake_env, capsys):
     assert ds.sizes["dx"] == 2 and ds.attrs["failed_members"] == ""
 
 
-def test_walltime_stops_a_member(tmp_path, fake_env):
+def test_walltime_stops_a_member(tmp_path, fake_env, monkeypatch):
     python, log = fake_env
+    monkeypatch.setenv("FAKE_SLEEP", "30")  # the fake solver's run time (a [set] key must be a scene key)
     f = sweep_file(tmp_path, """
         [sweep]
         name = "t"
         base = "base.toml"
         walltime = 2
-        [set]
-        fake.sleep = 30.0
         [parameters]
         dx = [0.02]
         """)

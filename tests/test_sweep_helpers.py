@@ -93,7 +93,7 @@ dx = d["scene"]["dx"]
 if dx <= 0:
     print(f"scene.dx: must be positive, got {{dx}}", file=sys.stderr)
     sys.exit(2)
-time.sleep(d.get("fake", {{}}).get("sleep", 0.0))
+time.sleep(float(os.environ.get("FAKE_SLEEP", 0.0)))
 if os.environ.get("FAKE_SLOW") and os.environ["FAKE_SLOW"] == Path(out).name:
     time.sleep(60.0)
 if rank == 0:

@@ -108,6 +108,13 @@ def test_unknown_keys_get_a_did_you_mean(key, value, hint, capsys):
 
 
 def test_unknown_table_and_misplaced_sediment_key():
+    with pytest.raises(SceneError, match="did you mean 'hbp_m'. It applies only to kind = \"sediment\" phases"):
+        load_scene("dambreak2d", ["phases.water.hbpm=1.0"])
+    with pytest.raises(SceneError, match="phases.watr.kind: missing; add it to .phases.watr. .or did you mean "
+                                         "phase 'water'"):
+        load_scene("dambreak2d", ["phases.watr.rho0=1.0"])
+    with pytest.raises(SceneError, match="no such phase .did you mean 'water'.."):
+        load_scene("dambreak2d", ['fluid.0.phase="watr"'])
     d = load_scene_dict("dambreak2d")
     with pytest.raises(SceneError, match=r"physic: unknown table \(did you mean 'physics'\?\)"):
         validate({**d, "physic": {}})

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from scourhpc.params import SceneError
+from scourhpc.params import SceneError, did_you_mean
 from scourhpc.scene.table import Table, box, inside
 from scourhpc.scene.types import Block, Gauge, Probe, Section, Wall, WallProbe
 
@@ -27,7 +27,8 @@ def fluid_blocks(top: Table, ctx: dict[str, Any], pnames: list[str], dlo, dhi, t
         t = Table(fd, f"fluid[{i}]", "fluid[]", ctx)
         phase = t.take("phase")
         if phase not in pnames:
-            raise SceneError(f"fluid[{i}].phase = '{phase}': no such phase; declared: {', '.join(pnames)}")
+            raise SceneError(f"fluid[{i}].phase = '{phase}': no such phase{did_you_mean(phase, pnames)}; declared: "
+                             f"{', '.join(pnames)}")
         shape = t.take("shape")
         if shape == "box":
             lo, hi = box(t, "fluid block")

@@ -74,7 +74,10 @@ class Table:
             raise SceneError(f"{self.key(k)}: unknown key for a {kind or 'this'} phase; it applies only to kind = "
                              f"\"{p.only}\" phases: remove it or change the kind")
         known = ", ".join(sorted(self.used))
-        hint = did_you_mean(k, sorted(n for n, q in self.params.items() if not q.only or q.only == kind))
+        hint = did_you_mean(k, sorted(self.params))
+        close = hint.split("'")[1] if hint else ""
+        if close and self.params[close].only not in ("", kind):
+            hint = f"{hint[:-1]} It applies only to kind = \"{self.params[close].only}\" phases)"
         raise SceneError(f"{self.key(k)}: unknown key{hint} (known keys here: {known})")
 
 

@@ -32,6 +32,10 @@ def _phases(top: Table) -> list[Phase]:
     phases = []
     for i, (pname, pd) in enumerate(ptab.items()):
         t = Table(pd, f"phases.{pname}", "phases.*")
+        if "kind" not in pd:  # a misspelt phase name in --set makes a new phase with only that key
+            others = [n for n in ptab if n != pname]
+            raise SceneError(f"phases.{pname}.kind: missing; add it to [phases.{pname}]"
+                             f"{did_you_mean(pname, others).replace('did you mean', 'or did you mean phase')}")
         kind = t.take("kind")
         ph = Phase(name=pname, index=i, **_fields(t, {}, kind))
         t.done(kind)

@@ -28,7 +28,7 @@ import xarray as xr
 
 from scourhpc.sweep.analysis import common_axis, interp_along
 from scourhpc.sweep.members import read_json, run_status
-from scourhpc.sweep.spec import ALIASES, RUN_KEYS, SweepError, name_from_key
+from scourhpc.sweep.spec import ALIASES, RUN_KEYS, SweepError, key_units, name_from_key
 
 GAUGE_VARS = {"water_level": ("time", "gauge"), "pressure": ("time", "probe"), "front_position": ("time",)}
 PROFILE_VARS = {"bed_level": ("time", "section", "x"), "free_surface": ("time", "section", "x")}
@@ -158,7 +158,7 @@ def _layout(runs: list[MemberRun], param_opts: list[tuple[str, str]]):
                 r.params[name] = r.meta.get(key) if key in RUN_KEYS else _lookup(scene, key)
         dims = []
         for name, key in param_opts:
-            units, long_name = "", key
+            units, long_name = (key_units(key) if key not in RUN_KEYS else ""), key
             if name in ALIASES:
                 units, long_name = ALIASES[name][1], ALIASES[name][2]
             vals = _unique([r.params[name] for r in runs if r.params.get(name) is not None])

@@ -225,3 +225,22 @@ def prepare_run_dir(out: Path, scene_raw: dict, scene_file: Path | None, *, over
                 Path(tmp).write_text(text + tomli_w.dumps(scene_raw), encoding="utf-8")
     except OSError as e:
         raise SceneError(f"--out {out}: cannot write there ({e.strerror or e})") from None
+
+
+def resolved_raw(scene) -> dict:
+    """The scene as it runs (end time included; profile times past it dropped: the run skips them)."""
+    import copy
+
+    raw = copy.deepcopy(scene.raw)
+    raw.setdefault("scene", {})["end_time"] = scene.end_time
+    out = raw.get("output")
+    if isinstance(out, dict) and isinstance(out.get("profile_times"), list):
+        out["profile_times"] = [t for t in out["profile_times"] if t <= scene.end_time * (1 + 1e-12)]
+    return raw
+
+
+def prepare_out(out: Path, scene, scene_arg: str | Path | None, resume: dict | None, overwrite: bool) -> None:
+    """prepare_run_dir for a run of `scene` (loaded from `scene_arg`, a built-in name or a file)."""
+    scene_file = Path(scene_arg) if scene_arg is not None and Path(scene_arg).is_file() else None
+    prepare_run_dir(out, resolved_raw(scene), scene_file, overwrite=overwrite,
+                    in_place=bool(resume and resume["in_place"]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -51,3 +52,49 @@ def particles_from_snapshot(path: str | Path, scene: Scene) -> tuple[Particles, 
                       yielded=fields["yielded"].astype(np.float64) if "yielded" in fields else None,
                       anchor=fields.get("plug_anchor"), pressure=fields.get("pressure"))
     return parts, float(attrs["time"]), int(attrs["step"])
+
+
+def resume_source(spec: str) -> tuple[Path, Path | None]:
+    """(snapshot file, run directory holding it or None) of --resume SPEC (a run directory or a snapshot)."""
+    p = Path(spec)
+    if p.is_dir():
+        snap = latest_snapshot(p)
+        if snap is None:
+            raise SceneError(f"--resume {spec}: no particles/snap_*.h5 in that run directory")
+        return Path(snap), p
+    if not p.is_file():
+        raise SceneError(f"--resume {spec}: no such snapshot file or run directory")
+    return p, (p.parent.parent if p.parent.name == "particles" else None)
+
+
+def plan_run(scene: Scene, resume_spec: str | Path | None, out: str | Path | None) -> tuple[Path, dict | None]:
+    """Where the run writes and what it resumes: (out, resume) with resume = {"snapshot", "time", "step",
+    "in_place", "particles"}. A resume without `out` continues in the run directory itself; without either, the
+    run writes runs/<scene>-<timestamp>. Bad input: SceneError."""
+    resume = None
+    src_dir = None
+    if resume_spec:
+        snap, src_dir = resume_source(str(resume_spec))
+        particles, t0, step0 = particles_from_snapshot(snap, scene)
+        if not scene.end_time > t0 * (1 + 1e-12):
+            raise SceneError(f"--resume {resume_spec}: the snapshot is at t = {t0:.6g} s, the run ends at "
+                             f"{scene.end_time:.6g} s; give --end-time after {t0:.6g} s to continue it")
+        resume = {"snapshot": str(snap.resolve()), "time": t0, "step": step0, "particles": particles}
+    if out:
+        dest = Path(out)
+    elif src_dir is not None:
+        dest = src_dir
+    else:
+        dest = Path(f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if resume is not None:
+        resume["in_place"] = src_dir is not None and dest.resolve() == src_dir.resolve()
+    return dest, resume
+
+
+def start_solver(solver, resume: dict | None) -> dict | None:
+    """Put a resumed run's clock on `solver` (steps count on across a resume); returns the resume entry the
+    driver records (without the particles, which the solver has loaded)."""
+    if not resume:
+        return None
+    solver.time, solver.step_count = resume["time"], resume["step"]
+    return {k: v for k, v in resume.items() if k != "particles"}

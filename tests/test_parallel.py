@@ -133,7 +133,7 @@ def test_slab_subset_keeps_every_particle_field():
     import dataclasses
 
     from scourhpc.build import build_particles
-    from scourhpc.parallel.solver import subset
+    from scourhpc.parallel.state import subset
     from scourhpc.phases import build_table
     from scourhpc.scene import load_scene
 

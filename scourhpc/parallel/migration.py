@@ -1,5 +1,5 @@
-"""Particle migration between slabs and load balancing (moving the cuts): a mixin of ParallelSolver, which owns
-the state, buffers, communicator and cuts these methods read."""
+"""Particle migration between slabs and load balancing (moving the cuts): a mixin of Slab (parallel/slab.py), which
+owns the state, buffers, communicator and cuts these methods read."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
 
 
 class Migration:
-    """ParallelSolver's migration and rebalance."""
+    """Slab's migration and rebalance."""
 
     def migrate(self) -> None:
         """Drop halos and send every owned particle whose coordinate left the slab to the owner of its new
@@ -137,7 +137,7 @@ class Migration:
             self._set_cuts(cuts)
             self.migrate()
             counts1 = self.comm.allgather(float(st.n)).ravel()
-        ev = {"step": self.step_count, "time": self.time, "by": self.cfg.balance_by,
+        ev = {"step": self.solver.step_count, "time": self.solver.time, "by": self.cfg.balance_by,
               "imbalance_before": decomp.imbalance(loads), "imbalance_after": decomp.imbalance(share),
               "count_imbalance_before": decomp.imbalance(counts0), "count_imbalance_after": decomp.imbalance(counts1),
               "particles_before": counts0.astype(int).tolist(), "particles_after": counts1.astype(int).tolist(),

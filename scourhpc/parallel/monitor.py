@@ -25,18 +25,19 @@ from scourhpc.monitor import REDUCE_OPS, WORST, Monitor
 class ParallelMonitor(Monitor):
     collective = True
 
-    def __init__(self, solver, particles: Particles):
-        """`particles`: the whole initial set (every rank builds it), for the energy floor."""
+    def __init__(self, solver, slab, particles: Particles):
+        """`slab`: the solver's strategy (parallel/slab.py); `particles`: the whole initial set (every rank builds
+        it), for the energy floor."""
         super().__init__(solver, particles)
+        self.comm = slab.comm
+        self.slab = slab
 
     def reduce(self) -> dict[str, float]:
-        s = self.solver
-        if s._expanded:
-            s.migrate()
+        self.slab.compact()
         return super().reduce()
 
     def _combine(self, v: np.ndarray) -> np.ndarray:
-        every = self.solver.comm.allgather(v)  # (ranks, outputs), in rank order
+        every = self.comm.allgather(v)  # (ranks, outputs), in rank order
         out = np.empty(v.shape, np.float64)
         for k, op in enumerate(REDUCE_OPS):
             col = every[:, k]
@@ -50,14 +51,14 @@ class ParallelMonitor(Monitor):
         return out
 
     def _total(self, a: np.ndarray) -> np.ndarray:
-        return self.solver.comm.allgather(np.asarray(a, np.float64).ravel()).sum(axis=0)
+        return self.comm.allgather(np.asarray(a, np.float64).ravel()).sum(axis=0)
 
     def _largest(self, x: float) -> float:
-        return float(np.max(self.solver.comm.allgather(float(x))))
+        return float(np.max(self.comm.allgather(float(x))))
 
     def _merge_worst(self, cand: list[tuple[float, dict]]) -> list[dict]:
-        me = self.solver.comm.rank
+        me = self.comm.rank
         mine = [(u, {**e, "rank": me}) for u, e in cand[:WORST]]
-        every = [c for part in self.solver.comm.allgather_obj(mine) for c in part]
+        every = [c for part in self.comm.allgather_obj(mine) for c in part]
         every.sort(key=lambda c: -c[0])  # stable: ties stay in rank order
         return [e for _, e in every[:WORST]]

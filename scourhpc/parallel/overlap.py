@@ -1,7 +1,8 @@
-"""The corrector's halo refresh overlapped with its evaluation (SCOURHPC_HALO_OVERLAP=on; parallel/solver.py's
+"""The corrector's halo refresh overlapped with its evaluation (SCOURHPC_HALO_OVERLAP=on; parallel/slab.py's
 docstring, "overlap"): the whole rank is evaluated on stale halos while the refresh travels, then the band near the
 slab faces that a stale value can reach is evaluated again, exactly, on a sub-problem, and its results replace the
-stale ones. A mixin of ParallelSolver: it reads the solver's state, cells, buffers, cuts and timer."""
+stale ones. A mixin of Slab (parallel/slab.py): it reads the rank's state, cells, buffers, cuts and timer, and evaluates
+the band by passing its sub-problem's own state and cells to the evaluation."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import warp as wp
 
+from scourhpc.kernels.evaluate import evaluate
 from scourhpc.kernels.neighbours import gather
 from scourhpc.model import State
 from scourhpc.parallel import decomp
@@ -22,22 +24,10 @@ from scourhpc.parallel.kernels import (
     scatter,
     scatter_pairs,
 )
-from scourhpc.solver import PassTimer, Solver
 
 # per-particle fields no evaluation reads or writes (the integrator's, the sort's, the decomposition's): left out
 # of the band's copy
 NOT_EVALUATED = ("posd", "posd0", "rhod", "rhod0", "vel0", "id", "ghost")
-
-
-class BandTimer:
-    """The timer the band's evaluation runs under: its passes are booked as band_<pass>, and no hook fires (the
-    band has no halo exchange of its own)."""
-
-    def __init__(self, timer: PassTimer):
-        self.timer = timer
-
-    def __call__(self, name: str):
-        return PassTimer.__call__(self.timer, "band_" + name)
 
 
 class BandState:
@@ -55,13 +45,13 @@ class BandState:
 
 
 class OverlapBand:
-    """ParallelSolver's overlapped corrector evaluation."""
+    """Slab's overlapped corrector evaluation."""
 
-    def _overlapped_rates(self) -> None:
+    def _overlapped_evaluate(self, decide_yield: bool) -> None:
         """The corrector's evaluation with its halo refresh in flight (module docstring, "overlap")."""
         band = self._band_gather()
         pending = self._transfer_start(self._refresh_fields, self._send_sorted)
-        Solver.rates(self)  # the whole rank on stale halos: exact outside the band
+        evaluate(self.model, self.state, self.cells, self.timer, decide_yield)  # stale halos: exact outside the band
         self._stale = True
         arrays, hslot = band["arrays"], band["hslot"]
 
@@ -69,7 +59,7 @@ class OverlapBand:
             wp.launch(scatter, n, inputs=[src, hslot], outputs=[arrays[f]], device=self.device)
 
         self._transfer_finish(pending, deliver, overlapped=True)
-        self._band_rates(band)
+        self._band_evaluate(band, decide_yield)
 
     def _band_widths(self) -> tuple[float, float]:
         """(d_band, d_sub): depths into the slab, from its nearer face, of the band whose results a stale halo
@@ -134,7 +124,7 @@ class OverlapBand:
         return {"n_b": n_b, "n_s": n_s, "flag_s": fs, "scan_s": ss, "b_full": b_full, "b_sub": b_sub,
                 "hslot": hslot, "arrays": arrays}
 
-    def _band_rates(self, band: dict) -> None:
+    def _band_evaluate(self, band: dict, decide_yield: bool) -> None:
         """The serial evaluation on the band's sub-problem; its results replace the stale ones."""
         st = self.state
         with self.timer("halo_band"):
@@ -142,12 +132,8 @@ class OverlapBand:
             wp.launch(band_starts, self.cells.ncells + 1, inputs=[self.cells.starts, band["scan_s"], band["flag_s"],
                                                                   st.n], outputs=[starts], device=self.device)
         view = BandState(st, band["n_s"], band["arrays"])
-        saved = self.state, self.cells, self.timer
-        self.state, self.cells, self.timer = view, SimpleNamespace(starts=starts), BandTimer(self.timer)
-        try:
-            Solver.rates(self)
-        finally:
-            self.state, self.cells, self.timer = saved
+        # its passes are booked as band_<pass>; no halo exchange of its own
+        evaluate(self.model, view, SimpleNamespace(starts=starts), self.timer.prefixed("band_"), decide_yield)
         with self.timer("halo_band"):
             for k in band["arrays"]:
                 wp.launch(scatter_pairs, band["n_b"], inputs=[getattr(view, k), band["b_sub"], band["b_full"]],

@@ -15,9 +15,9 @@ import traceback
 from pathlib import Path
 
 from scourhpc import __version__
+from scourhpc.device import EXIT_FAIL, EXIT_INPUT, EXIT_OK, exit_code, pick_device, report
 from scourhpc.scene import Scene, SceneError
 
-EXIT_OK, EXIT_FAIL, EXIT_INPUT, EXIT_UNSTABLE = 0, 1, 2, 3
 ACK_TIMEOUT_S = 10.0
 ABORT_WAIT_S = 20.0
 STDIO_DRAIN_S = 0.5  # mpiexec forwards a rank's last stderr lines only if the abort does not overtake them
@@ -41,23 +41,20 @@ def run_parallel(scene: Scene, args: argparse.Namespace, out: Path, resume: dict
     code, msg = EXIT_OK, ""
     # setup is communication-free (each rank builds its slab from the whole set), so every rank gets to the vote
     try:
-        from scourhpc.cli import pick_device
         from scourhpc.parallel.config import ParallelConfig
-        from scourhpc.parallel.solver import ParallelSolver
+        from scourhpc.parallel.slab import parallel_solver
+        from scourhpc.restart import start_solver
 
         cfg = ParallelConfig.from_env()
         device = pick_device(args.device, comm.local_rank)
         if comm.rank == 0:  # the run directory is rank 0's: refuse, clear or continue it before any rank writes
-            from scourhpc.cli import prepare_out
-
-            prepare_out(args, scene, out, resume)
             from scourhpc import watch
+            from scourhpc.lifecycle import prepare_out
 
+            prepare_out(out, scene, args.scene, resume, args.overwrite)
             watch.start(out)  # rank 0's process killed outright (mpiexec after a lost rank): run.json failed
-        solver = ParallelSolver(scene, device, comm, particles=resume["particles"] if resume else None, config=cfg)
-        if resume:
-            solver.time, solver.step_count = resume["time"], resume["step"]  # steps count on across a resume
-            resume = {k: v for k, v in resume.items() if k != "particles"}
+        solver = parallel_solver(scene, device, comm, particles=resume["particles"] if resume else None, config=cfg)
+        resume = start_solver(solver, resume)
     except SceneError as e:
         code, msg = EXIT_INPUT, str(e)
     except Exception as e:
@@ -84,7 +81,7 @@ def _run(solver, comm, scene: Scene, args: argparse.Namespace, out: Path, resume
 
     if comm.rank == 0:
         print(f"scourhpc {__version__}: {scene.name} on {comm.size} ranks ({solver.device} on rank 0), "
-              f"{solver.n_global} particles -> {out}", file=sys.stderr, flush=True)
+              f"{solver.strategy.n_global} particles -> {out}", file=sys.stderr, flush=True)
     try:
         info = solver.run(out, progress=not args.no_progress, meta=dict(meta or {}, ranks=comm.size), resume=resume)
     except RemoteFailure as e:
@@ -109,9 +106,6 @@ def _run(solver, comm, scene: Scene, args: argparse.Namespace, out: Path, resume
         time.sleep(STDIO_DRAIN_S)
         comm.abort(EXIT_FAIL)
         return EXIT_FAIL
-    from scourhpc.cli import report
-    from scourhpc.lifecycle import EXIT_INTERRUPTED
-
     if comm.rank == 0:
-        return report(info, out, args, EXIT_INTERRUPTED, ranks=f" on {comm.size} ranks")
-    return {"unstable": EXIT_UNSTABLE, "interrupted": EXIT_INTERRUPTED}.get(info["status"], EXIT_OK)
+        return report(info, out, args.no_progress, ranks=f" on {comm.size} ranks")
+    return exit_code(info)

@@ -1,0 +1,166 @@
+"""Halos of a slab: the read-only copies of the partner ranks' particles within `width` of this slab, built
+with the (cell, id) sort of each step and refreshed in place (parallel/slab.py's docstring). A mixin of Slab, which
+owns the state, cells, buffers, communicator, cuts and timer these methods read."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import warp as wp
+
+from scourhpc.kernels.neighbours import gather
+from scourhpc.parallel import decomp
+from scourhpc.parallel.fields import POST_STRESS_FIELDS, REFRESH_FIELDS
+from scourhpc.parallel.kernels import compact_index, flag_total, invert, near_slab, scatter
+from scourhpc.parallel.migration import TAG_BASE
+
+
+class Halos:
+    """Slab's halo build, transfers and refreshes."""
+
+    def _select_halo(self) -> np.ndarray:
+        """Send lists (indices into the compact arrays, grouped by destination rank); returns counts per rank."""
+        st, R, me = self.state, self.comm.size, self.comm.rank
+        n = st.n
+        counts = np.zeros(R, np.int64)
+        partners = decomp.halo_partners(self.cuts, me, self.width, self.period, self.extent)
+        self._send_idx = self.buf.scratch("send_idx", wp.int32, 1)
+        if n == 0 or not partners:
+            return counts
+        tot = self.buf.scratch("halo_tot", wp.int32, len(partners))
+        flags = []
+        for k, d in enumerate(partners):
+            lo, hi = decomp.slab_extent(self.cuts, d, self.period, self.extent[0])
+            f = self.buf.scratch(f"hflag{k}", wp.int32, n)
+            s = self.buf.scratch(f"hscan{k}", wp.int32, n)
+            wp.launch(near_slab, n, inputs=[st.posd, self.axis, lo, hi, self.width, self.period], outputs=[f],
+                      device=self.device)
+            wp.utils.array_scan(f[:n], s[:n], inclusive=False)
+            wp.launch(flag_total, 1, inputs=[f, s, n, k], outputs=[tot], device=self.device)
+            flags.append((f, s))
+        cnt = tot.numpy()[: len(partners)].astype(np.int64)
+        off = np.r_[0, np.cumsum(cnt)]
+        self._send_idx = self.buf.scratch("send_idx", wp.int32, int(off[-1]))
+        for k, (f, s) in enumerate(flags):
+            if cnt[k]:
+                wp.launch(compact_index, n, inputs=[f, s, int(off[k])], outputs=[self._send_idx], device=self.device)
+        counts[partners] = cnt
+        return counts
+
+    def _transfer(self, fields: tuple[str, ...], index: wp.array,
+                  deliver: Callable[[str, wp.array, int], None]) -> None:
+        """Send `fields` of the particles `index` (grouped by destination per send_counts) and hand what
+        arrives (grouped by source per recv_counts) to `deliver(field, device_array, n)`."""
+        pending = self._transfer_start(fields, index)
+        if pending is not None:
+            self._transfer_finish(pending, deliver)
+
+    def _transfer_start(self, fields: tuple[str, ...], index: wp.array) -> tuple | None:
+        """Pack and post (non-blocking); None when this rank neither sends nor receives."""
+        st, R = self.state, self.comm.size
+        sc, rc = self.send_counts, self.recv_counts
+        ns, nr = int(sc.sum()), int(rc.sum())
+        if ns == 0 and nr == 0:
+            return None
+        so, ro = np.r_[0, np.cumsum(sc)], np.r_[0, np.cumsum(rc)]
+        with self._wall("halo_pack"):
+            for f in fields:
+                arr = getattr(st, f)
+                b = self.buf.get("s:" + f, arr.dtype, ns)
+                if ns:
+                    wp.launch(gather, ns, inputs=[arr, index], outputs=[b.dev], device=self.device)
+                    b.to_host(ns)
+            self.buf.sync()
+        with self._wall("halo_transfer", sync=False):
+            sends, recvs = [], []
+            for t, f in enumerate(fields):
+                dtype = getattr(st, f).dtype
+                sv = self.buf.get("s:" + f, dtype, ns).view(ns)
+                rv = self.buf.get("r:" + f, dtype, nr).view(nr)
+                sends += [(d, TAG_BASE + t, sv[so[d]:so[d + 1]]) for d in range(R) if sc[d]]
+                recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if rc[s]]
+            reqs = self.comm.post(sends, recvs)
+        return fields, reqs, nr
+
+    def _transfer_finish(self, pending: tuple, deliver: Callable[[str, wp.array, int], None],
+                         overlapped: bool = False) -> None:
+        """Wait for the posted messages, then unpack. overlapped: device work was queued since the post, so the
+        wait drains nothing and the unpack is timed on the device, behind that work."""
+        fields, reqs, nr = pending
+        st = self.state
+        with self._wall("halo_transfer", sync=False):
+            self.comm.wait(reqs)
+        with (self.timer("halo_unpack") if overlapped else self._wall("halo_unpack")):
+            for f in fields:
+                b = self.buf.get("r:" + f, getattr(st, f).dtype, nr)
+                b.to_device(nr)
+                if nr:
+                    deliver(f, b.dev, nr)
+
+    def _append(self, f: str, src: wp.array, n: int) -> None:
+        wp.copy(getattr(self.state, f), src, dest_offset=self.state.n, count=n)
+
+    def _scatter(self, f: str, src: wp.array, n: int) -> None:
+        wp.launch(scatter, n, inputs=[src, self._halo_slot], outputs=[getattr(self.state, f)], device=self.device)
+
+    def neighbours(self, state, cells, timer) -> None:
+        """Halo build + (cell, id) sort; a no-op while the halos are current (recorders and the next step
+        share one build, where the serial solver sorts twice). `state`, `cells`: this rank's (Slab.bind)."""
+        if self._expanded:
+            return
+        st = self.state
+        n_own = st.n
+        with self._wall("halo_pack"):
+            self.send_counts = self._select_halo()
+        with self._wall("halo_transfer"):
+            self.recv_counts = self.comm.alltoall(self.send_counts)
+        nr = int(self.recv_counts.sum())
+        st.reserve(n_own + nr)
+        self._transfer(tuple(f for f in st.fields if f not in ("posd", "ghost")), self._send_idx, self._append)
+        self._stale = False
+        if nr:
+            st.ghost[n_own : n_own + nr].fill_(1)
+        st.n = n_own + nr
+        self.halo_sum += nr
+        self.halo_builds += 1
+        with self.timer("neighbours"):
+            order = self.cells.sort(st.pos, st.id, st.n, self.model.grid)
+            st.permute(order)
+            # where the sort put the particles we send, and the halo copies we receive
+            ns = int(self.send_counts.sum())
+            slot = self.buf.scratch("slot", wp.int32, st.n)
+            if st.n:
+                wp.launch(invert, st.n, inputs=[order], outputs=[slot], device=self.device)
+            self._send_sorted = self.buf.scratch("send_sorted", wp.int32, ns)
+            if ns:
+                wp.launch(gather, ns, inputs=[slot, self._send_idx], outputs=[self._send_sorted], device=self.device)
+            self._halo_slot = self.buf.scratch("halo_slot", wp.int32, nr)
+            if nr:
+                wp.copy(self._halo_slot, slot, src_offset=n_own, count=nr)
+        self._expanded = True
+
+    # ------------------------------------------------------------------------------------- evaluations
+    def _after_pass(self, name: str) -> None:
+        """The exchange mode's hook inside an evaluation (kernels/evaluate.py `after`): after the stress pass,
+        halo copies of its outputs."""
+        if name == "stress":
+            self._after_stress()
+
+    def _after_stress(self) -> None:
+        """Halo copies of what the stress pass wrote: the rates pass reads tau (and yield flags) of neighbours,
+        and halo values computed here would miss the neighbours beyond the halo."""
+        st = self.state
+        fields = tuple(f for f in POST_STRESS_FIELDS
+                       if isinstance(getattr(st, f, None), wp.array) and getattr(st, f).shape[0] == st.capacity)
+        self._transfer(fields, self._send_sorted, self._scatter)
+
+    def _refresh(self) -> None:
+        """Halo copies of what the step changed in the owners' state (REFRESH_FIELDS; the halo build sent the
+        rest)."""
+        self._transfer(self._refresh_fields, self._send_sorted, self._scatter)
+
+    @property
+    def _refresh_fields(self) -> tuple[str, ...]:
+        """REFRESH_FIELDS, and the plugs' path lengths, which each evaluation relaxes (effects/plug_anchor.py)."""
+        return REFRESH_FIELDS + (("anchor",) if self.state.plugs else ())

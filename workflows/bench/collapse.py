@@ -80,7 +80,7 @@ def main() -> None:
     import warp as wp
 
     wp.config.quiet = True
-    from scourhpc.cli import pick_device
+    from scourhpc.device import pick_device
     from scourhpc.scene import load_scene
     from scourhpc.solver import Solver
 

@@ -11,7 +11,7 @@ ranks take turns on it, so this measures the communication path and the overlap,
 Strong scaling keeps dx; weak scaling (--weak) sets dx_k = dx * k^(-1/3) so that particles per rank stay about
 constant. Each point launches `MPIEXEC -n k python this-script --worker` (MPIEXEC: --mpiexec, else the
 environment's SCOURHPC_MPIEXEC, else the mpiexec beside this Python or on PATH; split like a shell line), which
-warms up, times `--steps` steps of ParallelSolver and reports per pass the maximum over ranks (the critical path)
+warms up, times `--steps` steps of the slab solver and reports per pass the maximum over ranks (the critical path)
 in ms/step:
   compute        neighbours, stress (with the wall velocities), rates, dt, integrate (and shifting, if any)
   band           what the overlap adds: the band's evaluation redone on the arrived halos, its selection and copies
@@ -49,10 +49,10 @@ def worker(a: argparse.Namespace) -> None:
     import numpy as np
     import warp as wp
 
-    from scourhpc.cli import pick_device
+    from scourhpc.device import pick_device
     from scourhpc.parallel.comm import Comm
     from scourhpc.parallel.config import ParallelConfig
-    from scourhpc.parallel.solver import ParallelSolver
+    from scourhpc.parallel.slab import parallel_solver
     from scourhpc.scene import load_scene
 
     wp.config.quiet = True
@@ -63,15 +63,16 @@ def worker(a: argparse.Namespace) -> None:
     cfg.balance_every = a.balance_every
     cfg.halo_overlap = a.overlap == "on"
     t0 = time.perf_counter()
-    s = ParallelSolver(scene, device, comm, config=cfg)
+    s = parallel_solver(scene, device, comm, config=cfg)
+    slab = s.strategy  # halo, band and decomposition counters
     build = time.perf_counter() - t0
     for _ in range(a.warmup):  # kernel compilation, buffer growth
         s.step()
     wp.synchronize_device(device)
     s.timer.resolve()
     s.timer.total.clear()
-    s.band_sum = s.band_sub_sum = s.band_windows = 0
-    s.halo_sum, s.halo_builds = 0.0, 0
+    slab.band_sum = slab.band_sub_sum = slab.band_windows = 0
+    slab.halo_sum, slab.halo_builds = 0.0, 0
     comm.allreduce(0.0)  # start together
     t0 = time.perf_counter()
     for _ in range(a.steps):
@@ -84,16 +85,17 @@ def worker(a: argparse.Namespace) -> None:
     row = {k: 1e3 * v / a.steps for k, v in tot.items()}
     row["compute"] = sum(row.get(k, 0.0) for k in COMPUTE)
     row["band"] = sum(row.get(k, 0.0) for k in BAND)
-    parts = comm.allgather_obj({"ms": row, "n_own": int(s.state.n), "halo": s.halo_sum / max(s.halo_builds, 1),
-                                "band": s.band_sum / max(s.band_windows, 1),
-                                "band_subproblem": s.band_sub_sum / max(s.band_windows, 1), "device": str(device)})
+    parts = comm.allgather_obj({"ms": row, "n_own": int(s.state.n), "halo": slab.halo_sum / max(slab.halo_builds, 1),
+                                "band": slab.band_sum / max(slab.band_windows, 1),
+                                "band_subproblem": slab.band_sub_sum / max(slab.band_windows, 1),
+                                "device": str(device)})
     if comm.rank == 0:
         keys = sorted({k for p in parts for k in p["ms"]})
-        res = {"ranks": comm.size, "overlap": a.overlap, "overlap_note": s.overlap_note, "scene": a.scene,
-               "dx": a.dx, "particles": s.n_global,
+        res = {"ranks": comm.size, "overlap": a.overlap, "overlap_note": slab.overlap_note, "scene": a.scene,
+               "dx": a.dx, "particles": slab.n_global,
                "steps": a.steps, "ms_per_step": 1e3 * wall / a.steps, "build_s": build,
-               "particle_steps_per_s": s.n_global * a.steps / wall, "halo_mode": s.halo_mode,
-               "halo_depth": s.halo_depth, "halo_width": s.width,
+               "particle_steps_per_s": slab.n_global * a.steps / wall, "halo_mode": slab.halo_mode,
+               "halo_depth": slab.halo_depth, "halo_width": slab.width,
                "ms_per_pass_max": {k: max(p["ms"].get(k, 0.0) for p in parts) for k in keys},
                "ms_per_pass_per_rank": [p["ms"] for p in parts],
                "particles_per_rank": [p["n_own"] for p in parts],

@@ -19,6 +19,7 @@ makes them collectives, so every rank reaches the same decision at the same step
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -241,19 +242,13 @@ class Monitor:
         self.good.update(n=st.n, step=s.step_count, time=s.time)
 
     def write_last_good(self, run_dir) -> str | None:
-        """Snapshot of the last state that passed every check (resume from it with --resume)."""
+        """Snapshot of the last state that passed every check (resume from it with --resume): a shallow copy of
+        the State holding the saved arrays, so the live state is left alone."""
         if self.good is None:
             return None
         s = self.solver
-        st = s.state
-        cur = {f: getattr(st, f) for f in self._fields()}
-        n, step, t = st.n, s.step_count, s.time
+        view = copy.copy(s.state)
         for f in self._fields():
-            setattr(st, f, self.good["arrays"][f])
-        st.n, s.step_count, s.time = self.good["n"], self.good["step"], self.good["time"]
-        try:
-            return s.write_snapshot(run_dir)
-        finally:
-            for f in self._fields():
-                setattr(st, f, cur[f])
-            st.n, s.step_count, s.time = n, step, t
+            setattr(view, f, self.good["arrays"][f])
+        view.n = self.good["n"]
+        return s.write_snapshot(run_dir, state=view, step=self.good["step"], t=self.good["time"])

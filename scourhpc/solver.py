@@ -143,13 +143,16 @@ class Solver:
         c = self.particle_counts()
         return {name: float(c[name] * t.mass[k]) for k, name in enumerate(t.names)}
 
-    def write_snapshot(self, run_dir: Path) -> str | None:
-        """Snapshot of the current state (float64 positions: a run resumes from it exactly); under MPI gathered
-        to rank 0 and written as one file, sorted by id (None on the other ranks)."""
-        h = self.strategy.owned_host(self.state)
+    def write_snapshot(self, run_dir: Path, state=None, step: int | None = None,
+                       t: float | None = None) -> str | None:
+        """Snapshot of the current state, or of `state` at (`step`, `t`) (float64 positions: a run resumes
+        from it exactly); under MPI gathered to rank 0 and written as one file, sorted by id (None on the other
+        ranks)."""
+        h = self.strategy.owned_host(self.state if state is None else state)
         if h is None:
             return None
-        return write_snapshot(run_dir, step=self.step_count, time=self.time, dx=self.scene.dx, h=self.scene.h,
+        return write_snapshot(run_dir, step=self.step_count if step is None else step,
+                              time=self.time if t is None else t, dx=self.scene.dx, h=self.scene.h,
                               phase_names=self.model.table.names, fields=h)
 
     def run(self, run_dir: str | Path, end_time: float | None = None, progress: bool = True,

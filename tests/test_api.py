@@ -47,3 +47,33 @@ def test_end_time_as_the_cli_gives_it():
     with pytest.raises(SceneError, match="must be > 0"):
         scourhpc.load("dambreak2d", end_time=0.0)
     assert scourhpc.load("dambreak2d", end_time=0.03).end_time == 0.03
+
+
+def _mpi_ready() -> bool:
+    import importlib.util
+    import shutil
+    import sys
+
+    return (importlib.util.find_spec("mpi4py") is not None
+            and ((Path(sys.executable).parent / "mpiexec").exists() or shutil.which("mpiexec") is not None))
+
+
+@pytest.mark.skipif(not _mpi_ready(), reason="needs mpi4py and an mpiexec")
+def test_ranks_launch_mpiexec_and_match_one_rank(tmp_path):
+    """ranks=2 runs the scene as change() left it under mpiexec: the final snapshot of the run in this process, to
+    the rounding of sums taken in another order (one process sorts by cell, the slabs by (cell, id))."""
+    import numpy as np
+
+    scene = scourhpc.change(scourhpc.load("dambreak2d", {"scene.dx": 0.005}, end_time=0.004),
+                            {"output.snapshot_interval": 0.004})
+    one = scourhpc.run(scene, tmp_path / "one", device="cpu")
+    two = scourhpc.run(scene, tmp_path / "two", device="cpu", ranks=2)
+    assert two.status == "completed" and two.info["ranks"] == 2 and two.exit_code == 0
+    a, b = one.snapshot(), two.snapshot()
+    assert a["step"] == b["step"]
+    ka, kb = np.argsort(a["id"]), np.argsort(b["id"])
+    for f in ("position", "velocity", "density"):
+        scale = np.max(np.abs(a[f]))
+        assert np.max(np.abs(a[f][ka] - b[f][kb])) <= 1e-5 * scale, (f, np.max(np.abs(a[f][ka] - b[f][kb])), scale)
+    with pytest.raises(SceneError, match="not empty"):
+        scourhpc.run(scene, tmp_path / "two", device="cpu", ranks=2)  # bad input under mpiexec: SceneError

@@ -15,15 +15,10 @@ import sys
 from pathlib import Path
 
 from scourhpc import __version__
-from scourhpc.device import EXIT_FAIL, EXIT_INPUT, EXIT_OK, EXIT_SIGINT, init_warp, pick_device, report
+from scourhpc.device import EXIT_FAIL, EXIT_INPUT, EXIT_OK, EXIT_SIGINT, init_warp, one_line, pick_device, report
 from scourhpc.scene import SceneError, case_names, case_text, load_scene, load_scene_dict
 
 MPI_ENV = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "MPI_LOCALNRANKS", "SLURM_STEP_NUM_TASKS")
-
-
-def one_line(msg: str) -> str:
-    """The message with control characters escaped: a `--set $'\\r'` must not split the one error line."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in msg)
 
 
 def _die(msg: str, code: int = EXIT_INPUT) -> int:

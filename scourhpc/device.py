@@ -70,6 +70,11 @@ def pick_device(spec: str, local_rank: int = 0) -> str:
     raise SceneError(f"--device {spec}: use auto, cpu, cuda or cuda:N")
 
 
+def one_line(msg: str) -> str:
+    """The message with control characters escaped: a `--set $'\\r'` must not split the one error line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in msg)
+
+
 def exit_code(info: dict) -> int:
     """The exit code of a run that ended with run.json `info` (failures raise before they get here)."""
     return STATUS_EXIT.get(info["status"], EXIT_FAIL)

@@ -49,7 +49,7 @@ class PassTimer:
     def prefixed(self, prefix: str) -> PassTimer:
         """A timer booking into the same totals under `prefix + pass` (the overlap band's passes)."""
         t = PassTimer("cpu", prefix, self.total)
-        t.cuda, t.pending = self.cuda, self.pending
+        t.cuda, t.pending, t.enabled = self.cuda, self.pending, self.enabled
         return t
 
 

@@ -14,7 +14,7 @@ environment, with a dataclass for programmatic use:
   SCOURHPC_HALO_OVERLAP   off | on          on: the halo refresh before the corrector's evaluation is sent
                           non-blocking while that evaluation runs on the whole rank (exact wherever no halo value
                           reaches); then the band within reach of the slab faces is evaluated again on the arrived
-                          halos (solver.py, "overlap"). Results bit for bit those of off. Default off.
+                          halos (slab.py, "overlap"). Results bit for bit those of off. Default off.
 
 Fault injection for the failure tests (never set in production):
   SCOURHPC_FAULT_RANK=r, SCOURHPC_FAULT_STEP=k   rank r raises RuntimeError at the start of step k

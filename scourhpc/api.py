@@ -147,16 +147,20 @@ def run(scene: Scene | str | Path, out: str | Path | None = None, *, device: str
 
 def _run_mpi(scene: Scene, out, device: str, ranks: int, resume, overwrite: bool, progress: bool,
              mpiexec: str | None) -> Run:
-    """`mpiexec -n ranks python -m scourhpc run` on the scene as it stands (attribute edits included only where
-    they are in scene.raw: edit with change() for a run under MPI)."""
+    """`mpiexec -n ranks python -m scourhpc run` on the scene's resolved TOML (so attribute edits that scene.raw
+    does not hold are refused: make them with change())."""
     import tomli_w
 
+    raw = resolved_raw(scene)
+    if not _holds_every_edit(scene):
+        raise ValueError("ranks > 1: the scene has attribute edits that its TOML (scene.raw) does not hold, and "
+                         "the ranks read the TOML; make them with scourhpc.change(scene, {...}) instead")
     launcher = mpiexec or os.environ.get("SCOURHPC_MPIEXEC") or _default_mpiexec()
     dest = Path(out) if out else (Path(resume) if resume and Path(resume).is_dir()
                                   else Path(f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}"))
     with tempfile.TemporaryDirectory(prefix="scourhpc-") as tmp:
         path = Path(tmp) / f"{scene.name}.toml"
-        path.write_text(tomli_w.dumps(resolved_raw(scene)), encoding="utf-8")
+        path.write_text(tomli_w.dumps(raw), encoding="utf-8")
         cmd = [launcher, "-n", str(ranks), sys.executable, "-m", "scourhpc", "run", str(path), "--out", str(dest),
                "--device", device, *(["--resume", str(resume)] if resume else []),
                *(["--overwrite"] if overwrite else []), *([] if progress else ["--no-progress"])]
@@ -172,6 +176,15 @@ def _run_mpi(scene: Scene, out, device: str, ranks: int, resume, overwrite: bool
         raise RuntimeError(f"{' '.join(cmd)} failed (exit {r.returncode}): {err[-2000:]}")
     info = json.loads(info_path.read_text())
     return Run(dest, info, r.returncode)
+
+
+def _holds_every_edit(scene: Scene) -> bool:
+    """Whether scene.raw (with the end time, which runs set apart) validates to this very scene."""
+    raw = copy.deepcopy(scene.raw)
+    raw.setdefault("scene", {})["end_time"] = scene.end_time
+    again = validate(raw)
+    again.raw = scene.raw  # compare what the scene holds, not where it came from
+    return again == scene
 
 
 def _default_mpiexec() -> str:

@@ -77,3 +77,6 @@ def test_ranks_launch_mpiexec_and_match_one_rank(tmp_path):
         assert np.max(np.abs(a[f][ka] - b[f][kb])) <= 1e-5 * scale, (f, np.max(np.abs(a[f][ka] - b[f][kb])), scale)
     with pytest.raises(SceneError, match="not empty"):
         scourhpc.run(scene, tmp_path / "two", device="cpu", ranks=2)  # bad input under mpiexec: SceneError
+    scene.courant = 0.1  # an edit the ranks would not see
+    with pytest.raises(ValueError, match="attribute edits"):
+        scourhpc.run(scene, tmp_path / "three", device="cpu", ranks=2)

@@ -57,6 +57,8 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", help="folder for the PNGs (default RUN/plots)")
     pl.add_argument("--snapshot", type=int, default=-1, metavar="K",
                     help="particle snapshot index, negative counts from the last (default -1, the last)")
+    ky = sub.add_parser("keys", help="every scene key: default, units, meaning, sweepable (SCENE_KEYS.md)")
+    ky.add_argument("match", nargs="?", help="only keys containing this text, e.g. hbp or output.")
     for name in ("sweep", "collect"):
         s = sub.add_parser(name, help=f"{name} parameter sweeps (see workflows/README.md)", add_help=False)
         s.add_argument("rest", nargs=argparse.REMAINDER)
@@ -103,6 +105,8 @@ def _main(argv: list[str]) -> int:
             return cmd_run(args)
         if args.cmd == "plot":
             return cmd_plot(args)
+        if args.cmd == "keys":
+            return cmd_keys(args)
     except SceneError as e:
         if _under_mpi() and _mpi_rank() > 0:  # every rank reads the same bad input: rank 0 says it, once
             return EXIT_INPUT
@@ -239,6 +243,32 @@ def cmd_run(args) -> int:
         except Exception as e:  # unexpected: keep the one-line message, the run.json already says failed
             return _die(f"{type(e).__name__}: {e} (run.json marked failed)", EXIT_FAIL)
         return report(info, out, args.no_progress)
+
+
+def cmd_keys(args) -> int:
+    """The scene-key reference generated from the parameter registry (scourhpc/params): all of it, or the table
+    rows whose key contains `match`."""
+    from scourhpc.params import reference_markdown
+
+    text = reference_markdown()
+    if args.match:  # each section's table header and its matching rows
+        out: list[str] = []
+        section: list[str] = []
+        for ln in text.splitlines():
+            if ln.startswith("#"):
+                section = [ln]
+            elif (ln.startswith("| ") and not ln.startswith("| `")) or ln.startswith("|---"):
+                section.append(ln)
+            elif ln.startswith("| `") and args.match in ln.split("|")[1]:
+                if section:
+                    out += ([""] if out else []) + section
+                    section = []
+                out.append(ln)
+        if not out:
+            return _die(f"keys: no scene key contains '{args.match}'; `scourhpc keys` lists them all")
+        text = "\n".join(out)
+    print(text)
+    return EXIT_OK
 
 
 def cmd_plot(args) -> int:

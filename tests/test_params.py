@@ -163,3 +163,15 @@ def test_reference_lists_every_key_once():
     for p in params.PARAMS:
         assert f"| `{p.name}` | {p.default_text().replace('|', chr(92) + '|')} |" in text, p.key
     assert np.isclose(params.VAND_MAX, 0.3)
+
+
+def test_keys_command_prints_the_reference_and_filters_it(capsys):
+    from scourhpc.cli import main
+    from scourhpc.params import reference_markdown
+
+    assert main(["keys"]) == 0
+    assert capsys.readouterr().out.strip() == reference_markdown().strip()
+    assert main(["keys", "hbp_m"]) == 0
+    out = capsys.readouterr().out
+    assert "## [phases.<name>]" in out and "| `hbp_m` |" in out and "| `dx` |" not in out
+    assert main(["keys", "no_such_key"]) == 2

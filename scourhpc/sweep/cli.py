@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scourhpc.cli import one_line
+from scourhpc.device import one_line
 from scourhpc.sweep.spec import SweepError
 
 

@@ -509,8 +509,11 @@ def test_progress_bar_on_a_tty() -> None:
     prog.update(1.0, 2e-4, 100)
     prog.close("completed")
     text = out.getvalue()
-    assert text.startswith("\r[") and " 50.0%" in text and "steps/s" in text and "eta" in text
-    assert text.endswith("\n") and "completed: t=1 s  steps=100" in text
+    draws = text.split("\n")[0].split("\r")[1:]  # every redraw starts with '\r': lifecycle.Tee keeps it out of run.log
+    assert text.startswith("\r") and len(draws) >= 2 and "\n" not in "".join(draws)
+    assert draws[-1].startswith(" 50.0% |" + "#" * 12 + "-" * 12 + "| t=1/2 s  dt=0.0002 s")
+    assert "steps/s  eta" in draws[-1]
+    assert text.endswith("\n") and text.split("\n")[1].startswith("completed: t=1 s  steps=100  wall=")
 
 
 def test_progress_reads_the_clock_sparingly(monkeypatch: pytest.MonkeyPatch) -> None:

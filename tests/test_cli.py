@@ -50,7 +50,9 @@ def test_run_writes_contract_run_directory(tmp_path, checker):
     assert info["ranks"] == 1 and info["steps"] > 0
     for k in ("neighbours", "rates", "stress", "integrate", "dt"):
         assert info["time_per_pass"][k] > 0
-    assert info["versions"]["warp"].startswith("1.19")
+    import warp
+
+    assert info["versions"]["warp"] == warp.__version__  # the installed one (run.json reads package metadata)
     # resume from the last snapshot and continue
     out2 = tmp_path / "resumed"
     r = _cli("run", "dambreak2d", "--device", "cpu", "--out", str(out2), "--end-time", "0.015", "--no-progress",

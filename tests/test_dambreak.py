@@ -1,19 +1,18 @@
-"""dambreak2d against Martin & Moyce (1952) n^2 = 2 and the Ritter bound (reference/), without and with
-particle shifting (issue 4: eqs. 3.18-3.19 must keep the surge front within the same tolerance and must not eject
-free-surface particles)."""
-
-from pathlib import Path
+"""dambreak2d at its own dx = a / 20 with particle shifting against Martin & Moyce (1952) n^2 = 2 and the Ritter
+bound (reference/; issue 4: eqs. 3.18-3.19 must keep the surge front within the tolerance of the unshifted front and
+must not eject free-surface particles). The unshifted front is tests/stability/test_stab_water.py::test_dry_bed_front
+(a / 8, the same bounds and more)."""
 
 import numpy as np
 import pytest
 import xarray as xr
+from references import front_errors
 
 from scourhpc.io.snapshots import read_snapshot
 from scourhpc.scene import load_scene
 from scourhpc.solver import Solver
 
 A = 0.05715
-MM_CSV = Path(__file__).resolve().parents[1] / "reference/martin_moyce_1952/mm1952_n2_2_a2.25in.csv"
 RAW_TOL = 0.15  # |Z_SPH / Z_MM - 1| at every data point T <= 3
 FIT_TOL = 0.05  # the same after one fitted time offset |dT| <= 0.4
 
@@ -29,51 +28,9 @@ def _run(tmp_path_factory, name: str, extra: list[str]):
 
 
 @pytest.fixture(scope="module")
-def front(tmp_path_factory):
-    return _run(tmp_path_factory, "db", [])[:3]
-
-
-@pytest.fixture(scope="module")
 def shifted(tmp_path_factory):
     """Shifting on, a snapshot every 0.01 s (T = 0.19) for the ejection count."""
     return _run(tmp_path_factory, "db_shift", ["physics.shifting=true", "output.snapshot_interval=0.01"])
-
-
-def _mm():
-    return np.loadtxt(MM_CSV, delimiter=",", skiprows=1)  # in the repository: never skipped
-
-
-def _mm_errors(T, Z):
-    """(raw relative errors at the data points T <= 3, worst error after the best time offset, that offset)."""
-    mm = _mm()
-    mm = mm[mm[:, 0] <= 3.0]
-    raw = np.interp(mm[:, 0], T, Z) / mm[:, 1] - 1
-    shifts = np.linspace(-0.4, 0.4, 161)
-    worst = [np.max(np.abs(np.interp(mm[:, 0] - s, T, Z) / mm[:, 1] - 1)) for s in shifts]
-    k = int(np.argmin(worst))
-    return raw, worst[k], shifts[k]
-
-
-def test_front_below_ritter(front):
-    T, Z, _ = front
-    ok = np.isfinite(Z)
-    assert ok.all()
-    assert np.all(Z[ok] <= 1 + 2 * T[ok] + 0.05)  # Ritter: Z = 1 + 2T (the lattice front starts at 1 - dx/2a)
-
-
-def test_front_against_martin_moyce(front):
-    """Measured: unshifted, the SPH front leads the 1952 data by 8-14 % at T <= 3 (as most inviscid SPH and VoF
-    fronts do: the experiment's release took a finite time). With one time offset fitted (|dT| <= 0.4, i.e.
-    ~20 ms of release delay at a = 2.25 in) the front is within 5 % of every data point at T <= 3."""
-    T, Z, _ = front
-    raw, best, ds = _mm_errors(T, Z)
-    assert np.all(np.abs(raw) < RAW_TOL), raw
-    assert best < FIT_TOL, (best, ds)
-
-
-def test_mass_exact(front):
-    _, _, info = front
-    assert info["mass_final"] == info["mass_initial"]
 
 
 def test_shifted_front_against_martin_moyce(shifted):
@@ -83,7 +40,7 @@ def test_shifted_front_against_martin_moyce(shifted):
     running ahead and the errors were +11.4, +17.0, +18.6, +17.9 %."""
     T, Z, info, _, _ = shifted
     assert np.all(np.isfinite(Z)) and np.all(Z <= 1 + 2 * T + 0.05)  # Ritter
-    raw, best, ds = _mm_errors(T, Z)
+    raw, best, ds = front_errors(T, Z, 3.0)
     assert np.all(np.abs(raw) < RAW_TOL), raw
     assert best < FIT_TOL, (best, ds)
     log = info["shifting"]

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import warp as wp
+from references import assert_scene_mass
 
 from scourhpc.kernels.reduce import DT_CODES, select_dt
 from scourhpc.scene import load_scene
@@ -63,7 +64,7 @@ def test_device_steps_follow_host_steps(name, sets, tmp_path, monkeypatch):
         assert info["status"] == "completed"
         if mode == "plain":
             assert info["time_per_pass"]["device_steps"] > 0  # the chunks did run
-            assert info["mass_final"] == info["mass_initial"]
+            assert_scene_mass(info, s.scene)
         h = s.state.host()
         k = np.argsort(h["id"])
         out[mode] = (s.time, h["position"][k], h["velocity"][k])

@@ -1,5 +1,6 @@
 """hydrostatic2d: a column at rest stays at rest with hydrostatic pressure (FORMULAS.md section 4)."""
 
+from references import assert_scene_mass
 
 from scourhpc.scene import load_scene
 from scourhpc.solver import Solver
@@ -8,7 +9,6 @@ from scourhpc.solver import Solver
 def test_hydrostatic_column_settles(tmp_path):
     scene = load_scene("hydrostatic2d", ["scene.dx=0.02", "scene.end_time=0.5"])
     s = Solver(scene, "cpu")
-    mass0 = s._mass_by_phase()
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"
     h = s.state.host()
@@ -27,8 +27,7 @@ def test_hydrostatic_column_settles(tmp_path):
     assert abs(p_mid - 1000 * 9.81 * 0.2) / (1000 * 9.81 * 0.2) < 0.02
     level = float(ds.water_level.isel(time=-1, gauge=0))
     assert abs(level - H) < 0.5 * scene.dx
-    assert s._mass_by_phase() == mass0  # particle masses are constant: exact
-    assert info["mass_final"] == info["mass_initial"]
+    assert_scene_mass(info, scene)
     # kinetic energy bounded: velocities stay far below the gravity-wave speed sqrt(gH) ~ 2 m/s
     assert info["diagnostics"]["max_speed"] < 0.02
     assert info["diagnostics"]["kinetic_energy"] < 1e-3

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from references import assert_scene_mass
 
 from scourhpc.build import Particles
 from scourhpc.scene import load_scene, load_scene_dict, validate
@@ -78,7 +79,7 @@ def test_erodible_dambreak_short_run(tmp_path):
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"
-    assert info["mass_final"] == info["mass_initial"]  # exact per phase
+    assert_scene_mass(info, scene)
     h = s.state.host()
     for k in ("position", "velocity", "density", "pressure", "concentration"):
         assert np.all(np.isfinite(h[k])), k
@@ -231,7 +232,8 @@ def test_sediment_collapse_comes_to_rest(tmp_path):
     s = Solver(scene, "cpu")
     out = tmp_path / "run"
     info = s.run(out, progress=False)
-    assert info["status"] == "completed" and info["mass_final"] == info["mass_initial"]
+    assert info["status"] == "completed"
+    assert_scene_mass(info, scene)
     sand = s.model.table.names.index("sand")
     hist = {}
     for f in sorted((out / "particles").glob("snap_*.h5")):
@@ -283,7 +285,7 @@ def test_sediment_collapse_fails_from_rest(tmp_path):
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"
-    assert info["mass_final"] == info["mass_initial"]
+    assert_scene_mass(info, scene)
     h = s.state.host()
     sand = s.model.table.names.index("sand")
     m = deposit_metrics(h, sand, dx)

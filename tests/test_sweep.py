@@ -680,14 +680,28 @@ def test_template_placeholders_are_checked():
 
 # ------------------------------------------------------------------------------------ example sweeps
 
+def _grid_size(path: Path) -> int:
+    """Members of a `combine = "grid"` sweep read from its file: the product of its parameters' value counts."""
+    import math
+    import tomllib
+
+    d = tomllib.loads(path.read_text())
+    assert d["sweep"]["combine"] == "grid", path
+    return math.prod(len(v["values"] if isinstance(v, dict) else v) for v in d["parameters"].values())
+
+
 def test_example_sweeps_parse():
     hbp = load_sweep(REPO / "workflows" / "hbp_mn.toml")
-    assert hbp.dims == ["m", "n"] and hbp.base == "erodible_dambreak2d" and len(expand(hbp)) == 9
+    assert hbp.dims == ["m", "n"] and hbp.base == "erodible_dambreak2d"
     assert {p.key for p in hbp.parameters} == {"phases.sediment.hbp_m", "phases.sediment.hbp_n"}
     res = load_sweep(REPO / "workflows" / "resolution.toml")
-    assert res.dims == ["dx"] and res.base == "dambreak2d" and len(expand(res)) == 3
+    assert res.dims == ["dx"] and res.base == "dambreak2d"
     bnd = load_sweep(REPO / "workflows" / "cost_accuracy_boundary.toml")
-    assert bnd.dims == ["dx", "boundary"] and len(expand(bnd)) == 6
+    assert bnd.dims == ["dx", "boundary"]
+    for name in ("hbp_mn", "resolution", "cost_accuracy_boundary", "cost_accuracy"):
+        f = REPO / "workflows" / f"{name}.toml"
+        members = expand(load_sweep(f))
+        assert len(members) == _grid_size(f) >= 2 and len({m.name for m in members}) == len(members), name
 
 
 @pytest.mark.parametrize("name", ["cost_accuracy", "cost_accuracy_boundary"])
@@ -702,8 +716,6 @@ def test_example_sweeps_dry_run_valid_scenes(name, tmp_path, capsys):
     from scourhpc import scene
 
     spec = load_sweep(REPO / "workflows" / f"{name}.toml")
-    if spec.base not in scene.case_names():
-        pytest.skip(f"built-in case {spec.base} is not there yet")
     out = tmp_path / name
     for executor in ("local", "slurm"):
         assert sweep_main([str(REPO / "workflows" / f"{name}.toml"), "--out", str(out), "--dry-run",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
 from pathlib import Path
 
@@ -14,11 +13,7 @@ from scourhpc.sweep.analysis import failed_members
 from scourhpc.sweep.cli import sweep_main
 from scourhpc.sweep.executors import find_mpiexec
 
-pytestmark = [
-    pytest.mark.mpi,
-    pytest.mark.skipif(importlib.util.find_spec("scourhpc.solver") is None,
-                       reason="scourhpc.solver is not there yet: nothing to run members with"),
-]
+pytestmark = pytest.mark.mpi
 
 SWEEP = """\
 [sweep]
@@ -47,8 +42,6 @@ def _mtimes(out: Path) -> dict[str, int]:
 def test_tiny_local_sweep(tmp_path, capsys):
     if find_mpiexec() is None:
         pytest.skip("no mpiexec (pip install mpich)")
-    if importlib.util.find_spec("scourhpc.parallel.run") is None:
-        pytest.skip("multi-rank runs (scourhpc.parallel.run) are not there yet")
     f = tmp_path / "tiny.toml"
     f.write_text(SWEEP)
     out = tmp_path / "sweep"

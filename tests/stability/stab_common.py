@@ -73,11 +73,15 @@ def run_json(run_dir: Path) -> dict:
 
 # ------------------------------------------------------------------------------------------------ checks
 def initial_of(solver) -> dict:
-    """What the checks compare against: ids and phase counts of the solver's initial particles."""
+    """What the checks compare against: ids and phase counts of the solver's initial particles, and the mass of
+    each phase the scene's fluid blocks hold (rho0 x volume, references.block_mass; None where not exact)."""
+    from references import block_mass
+
     p = solver.particles
     names = solver.model.table.names
     counts = {n: int(np.sum(p.phase == k)) for k, n in enumerate(names)}
-    return {"ids": np.sort(p.id.astype(np.int64)), "counts": counts, "names": names}
+    return {"ids": np.sort(p.id.astype(np.int64)), "counts": counts, "names": names,
+            "mass": block_mass(solver.scene)}
 
 
 def assert_finite(fields: dict, where: str = "") -> None:
@@ -114,11 +118,14 @@ def assert_healthy(fields: dict, table, band: float, initial: dict, outflow: dic
             f"{where}: phase {n}: {have} particles + {outflow.get(n, 0)} counted outflow != {initial['counts'][n]}"
     assert len(ids) + sum(int(v) for v in outflow.values()) == len(initial["ids"])
     if info is not None:
+        # the mass that is there plus the mass counted out is the mass the scene declares (where its blocks give it
+        # exactly); the run's own mass_initial stands in only for the bookkeeping of what left
         m0, m1, om = info["mass_initial"], info["mass_final"], info.get("outflow_mass") or {}
-        for n in names:
-            if not outflow.get(n):
-                assert m1[n] == m0[n], f"{where}: mass of {n} changed: {m0[n]!r} -> {m1[n]!r}"
-            else:
+        for n, ref in initial.get("mass", {}).items():
+            if ref is not None:
+                got = m1[n] + om.get(n, 0.0)
+                assert abs(got - ref) <= 1e-12 * ref, f"{where}: mass of {n}: {got!r} kg, the scene holds {ref!r}"
+            if outflow.get(n):
                 assert abs(m1[n] + om[n] - m0[n]) <= 1e-12 * m0[n], (n, m0[n], m1[n], om[n])
     return {"density_deviation": dev}
 

@@ -17,10 +17,6 @@ from stab_common import (
     write_scene,
 )
 
-from scourhpc.scene import case_names
-
-pytestmark = pytest.mark.skipif("droplet_impact2d" not in case_names(),
-                                reason="the droplet_impact2d scene is not in scourhpc/cases yet")
 CE = 10
 V = 3.0  # impact speed of the scene
 

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from references import front_errors, martin_moyce
 from stab_common import (
     assert_healthy,
     fault_round_trip,
@@ -24,8 +25,6 @@ from stab_common import (
 CE = 10  # stability.check_every of every case here
 A = 0.05715  # dambreak2d column width a (height 2a)
 G = 9.81
-# Martin & Moyce (1952) n^2 = 2, the first data points (T, Z) of reference/martin_moyce_1952
-MM = np.array([[0.832, 1.217], [1.219, 1.474], [1.997, 2.292], [2.547, 2.995]])
 
 
 # ------------------------------------------------------------------------------------------------ scenes
@@ -135,8 +134,12 @@ def test_dry_bed_front(front):
     steps). Measured on the dev VM: the tip particle has 5-13 water neighbours after T = 0.5, its density stays
     within 0.22 % of rho0; Z(2.78) = 3.33, 0-2.8 % ahead of the 1952 data and 0.12 behind Ritter at its closest;
     max speed 1.55 m/s = 0.73 x the Ritter front speed 2 sqrt(g 2a); total energy grows by at most 2.3e-3 J =
-    6.4e-4 m g a after the first check. Bounds: Z <= 1 + 2T + 0.05 (Ritter); |Z / Z_MM - 1| <= 15 %; tip density
-    within 2 %; speed <= the Ritter front speed; energy growth <= 2e-3 m g a (a dam break only dissipates)."""
+    6.4e-4 m g a after the first check (session 17: 4-13 neighbours, errors at the four data points T <= 2.78 of
+    +0.3, +2.9, +1.8, +0.8 %, 1.3 % after dT = 0.03). Bounds: Z <= 1 + 2T + 0.05 (Ritter); |Z / Z_MM - 1| <= 15 %
+    along the run and at the data points, <= 5 % after one fitted time offset |dT| <= 0.4 (the experiment's release
+    took a finite time); tip density within 2 %; speed <= the Ritter front speed; energy growth <= 2e-3 m g a (a
+    dam break only dissipates). (This replaced test_dambreak's unshifted a / 20 front, which asserted the same
+    bounds less strictly; the a / 20 front is still held to the data with shifting, test_dambreak.)"""
     d, s, ini, rec, info = front
     assert info["status"] == "completed", info.get("diagnostic")
     h = s.state.host()
@@ -146,8 +149,11 @@ def test_dry_bed_front(front):
     T = t * math.sqrt(2 * G / A)
     Z = xf / A
     u_ritter = 2 * math.sqrt(G * 2 * A)
+    MM = martin_moyce(T[-1])  # reference/martin_moyce_1952: the data points within the run
+    assert len(MM) >= 4
     mm = np.interp(T, MM[:, 0], MM[:, 1])
     ok = (T >= MM[0, 0]) & (T <= MM[-1, 0])
+    raw, fitted, shift = front_errors(T, Z, T[-1])
     e0 = e[0]
     m = s.model.table.mass[0] * ini["counts"]["water"]
     print(f"\ndry-bed front: {info['steps']} steps to T = {T[-1]:.2f}; Z(T_end) = {Z[-1]:.3f} (Ritter "
@@ -155,10 +161,12 @@ def test_dry_bed_front(front):
           f"tip neighbours {int(nb[T > 0.5].min())}-{int(nb[T > 0.5].max())}; "
           f"tip density dev {np.max(np.abs(rho_tip / 1000 - 1)):.4f}; max speed {umax.max():.3f} m/s "
           f"({umax.max() / u_ritter:.3f} Ritter); Z / MM - 1 in [{np.min(Z[ok] / mm[ok] - 1):.3f}, "
-          f"{np.max(Z[ok] / mm[ok] - 1):.3f}]; energy growth {np.max(e - e0):.3e} J (m g a = "
+          f"{np.max(Z[ok] / mm[ok] - 1):.3f}], at the data points {np.round(raw, 3)}, {fitted:.3f} after dT = "
+          f"{shift:.2f}; energy growth {np.max(e - e0):.3e} J (m g a = "
           f"{m * G * A:.3e} J); final density dev {num['density_deviation']:.4f}")
     assert np.all(Z <= 1 + 2 * T + 0.05)
     assert np.all(np.abs(Z[ok] / mm[ok] - 1) <= 0.15)
+    assert np.all(np.abs(raw) <= 0.15) and fitted <= 0.05  # within 5 % of every data point after one release delay
     assert np.all(np.abs(rho_tip / 1000.0 - 1) <= 0.02)
     assert np.all(nb[T > 0.5] >= 1)  # the tip is part of the front, not a lone particle ahead of it
     assert umax.max() <= u_ritter

@@ -45,10 +45,54 @@ def test_corrected_gradient_is_exact_for_linear_fields(dim):
     assert np.allclose(gc.corrected_gradient_np(g, lm, dim), a, atol=1e-12)  # ... the corrected one is
 
 
-def test_lattice_moment_at_h_1_5_dx():
-    """The plain gradient's factor on a regular 2-D lattice at h = 1.5 dx: what the correction removes."""
-    _, lm, _ = _sph_sums(2, 1.5, 0.0)
-    assert lm[0, 0] == pytest.approx(0.99740, abs=2e-5) and lm[1, 1] == pytest.approx(lm[0, 0], rel=1e-12)
+@wp.kernel
+def _lattice_moment(x: wp.array(dtype=wp.vec3), vol: float, h: float, ad: float, out: wp.array(dtype=wp.mat33)):
+    """L_i at the lattice centre (x[0]) summed with the code's pair functions: wendland_f and moment_pair."""
+    j = wp.tid()
+    xij = x[0] - x[j]
+    r = wp.length(xij)
+    if r > 0.0 and r < 2.0 * h:
+        gw = kernel.wendland_f(r / h, ad, 1.0 / (h * h)) * xij
+        wp.atomic_add(out, 0, gc.moment_pair(vol, xij, gw))
+
+
+def _lattice_moment_warp(dim: int, h_over_dx: float) -> np.ndarray:
+    m = int(np.ceil(2 * h_over_dx))
+    k = np.arange(-m, m + 1)
+    grid = np.stack(np.meshgrid(*([k] * dim), indexing="ij"), -1).reshape(-1, dim).astype(float)
+    grid = np.r_[np.zeros((1, dim)), grid[np.any(grid != 0, axis=1)]]  # the centre first
+    x = np.zeros((len(grid), 3), np.float32)
+    x[:, :dim] = grid
+    out = wp.zeros(1, dtype=wp.mat33, device="cpu")
+    wp.launch(_lattice_moment, len(x), inputs=[wp.array(x, dtype=wp.vec3, device="cpu"), 1.0, h_over_dx,
+                                               kernel.alpha_d(dim, h_over_dx)], outputs=[out], device="cpu")
+    return out.numpy()[0].astype(np.float64)
+
+
+def _lattice_moment_ref(dim: int, h: float) -> float:
+    """l of L = l I on the unit lattice, float64, from eq. 2.2 written out here (a_d = 7 / 4 pi h^2, 21 / 16 pi
+    h^3): l = -sum_j x_ij,0 dW/dr x_ij,0 / r = sum_j 5 a_d (1 - q/2)^3 x_j,0^2 / h^2."""
+    m = int(np.ceil(2 * h))
+    k = np.arange(-m, m + 1, dtype=np.float64)
+    g = np.stack(np.meshgrid(*([k] * dim), indexing="ij"), -1).reshape(-1, dim)
+    q = np.linalg.norm(g, axis=1) / h
+    ad = 7.0 / (4.0 * np.pi * h * h) if dim == 2 else 21.0 / (16.0 * np.pi * h**3)
+    return float(np.sum(np.where(q < 2.0, 5.0 * ad * (1 - q / 2) ** 3 / h**2 * g[:, 0] ** 2, 0.0)))
+
+
+@pytest.mark.parametrize("dim, h_over_dx, l_ref", [(2, 1.5, 0.99740), (2, 1.3, 0.974), (3, 1.5, None)])
+def test_lattice_moment(dim, h_over_dx, l_ref):
+    """The moment matrix the pass sums (moment_pair of wendland_f) on a regular lattice is l I, with l the float64
+    lattice sum of eq. 2.2: the factor the correction removes (module docstring: 0.9974 at h = 1.5 dx, 0.974 at
+    1.3 dx in 2-D). The continuous integral -int x (x) grad W dV is I exactly, and the lattice sum tends to it as
+    the support holds more particles."""
+    lm = _lattice_moment_warp(dim, h_over_dx)
+    l = _lattice_moment_ref(dim, h_over_dx)
+    assert np.allclose(lm[:dim, :dim], l * np.eye(dim), rtol=0, atol=2e-6), (lm, l)
+    assert np.all(lm[dim:, :] == 0.0) and np.all(lm[:, dim:] == 0.0)
+    if l_ref is not None:
+        assert l == pytest.approx(l_ref, abs=1e-4 if l_ref == 0.974 else 2e-5)
+    assert abs(_lattice_moment_ref(dim, 3.0) - 1) < abs(l - 1) and abs(_lattice_moment_ref(dim, 3.0) - 1) < 1e-3
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -18,10 +18,13 @@ from scourhpc.io import read_snapshot
 from scourhpc.parallel import decomp
 
 ROOT = Path(__file__).resolve().parents[1]
-TOL = 1e-5  # acceptance: relative to the largest magnitude of the field in the 1-rank run
 # ~200 steps of dambreak2d at its default dx (dt ~ 6e-5 s); one snapshot mid-run and one at the end
 DAMBREAK = ["dambreak2d", "--end-time", "0.012", "--set", "output.snapshot_interval=0.006",
             "--set", "output.gauge_interval=0.001"]
+# ~100 steps with artificial viscosity: the rates pass alone, the one plan whose automatic halo mode is the exchange
+# (a laminar plan always has the wall-velocity pass, walls or not, which only deep halos serve)
+ARTIFICIAL = ["dambreak2d", "--end-time", "0.006", "--set", "output.snapshot_interval=0.003",
+              "--set", "physics.viscosity=\"artificial\""]
 
 
 def _mpiexec() -> str | None:
@@ -97,6 +100,12 @@ def run_json(run: Path) -> dict:
     return json.loads((run / "run.json").read_text())
 
 
+def assert_identical(dev: dict[str, float], what: str = "") -> None:
+    """N ranks against 1: the same particles in the same (cell, id) order sum their neighbours in the same order,
+    so every snapshot field and gauge is bit for bit the 1-rank one."""
+    assert all(v == 0.0 for v in dev.values()), (what, {k: v for k, v in dev.items() if v})
+
+
 # ----------------------------------------------------------------------------------------- unit tests
 def test_owners_and_quantile_cuts():
     x = np.r_[np.zeros(10), np.linspace(1.0, 2.0, 30)]
@@ -160,42 +169,58 @@ def dambreak_runs(tmp_path_factory) -> dict[int, Path]:
         r = mpirun(n, out, DAMBREAK)
         assert r.returncode == 0, r.stdout + r.stderr
         runs[n] = out
-    # the other halo mode: deep halos always work; 2h exchange halos only for the passes that mode knows
-    if run_json(runs[3])["decomposition"]["halo_mode"] == "exchange":
-        out = base / "n3deep"
-        r = mpirun(3, out, DAMBREAK, {"SCOURHPC_HALO_MODE": "deep"})
+    return runs
+
+
+@pytest.fixture(scope="module")
+def artificial_runs(tmp_path_factory) -> dict:
+    """ARTIFICIAL on 1 rank, and on 3 ranks with deep halos forced where the plan's own mode is the exchange: deep
+    halos serve any plan (dambreak_runs' plans are deep already, so 3 deep ranks need this one)."""
+    if not _mpi_ready():
+        pytest.skip("needs mpi4py and an mpiexec")
+    base = tmp_path_factory.mktemp("artificial")
+    runs: dict = {}
+    for key, n, env in ((1, 1, None), ("3deep", 3, {"SCOURHPC_HALO_MODE": "deep"})):
+        r = mpirun(n, base / f"n{key}", ARTIFICIAL, env)
         assert r.returncode == 0, r.stdout + r.stderr
-        runs["3deep"] = out
+        runs[key] = base / f"n{key}"
     return runs
 
 
 @mpi
 @pytest.mark.mpi
 @pytest.mark.parametrize("n", [2, 3, "3deep"])
-def test_dambreak_matches_one_rank(dambreak_runs, n):
-    if n not in dambreak_runs:
-        pytest.skip("the plan has passes the exchange mode does not know: the 3-rank run was deep already")
-    ref, run = dambreak_runs[1], dambreak_runs[n]
-    n = 3 if n == "3deep" else n
+def test_dambreak_matches_one_rank(dambreak_runs, artificial_runs, n):
+    """dambreak2d on 2 and 3 ranks (laminar: deep halos, 3 passes), and with artificial viscosity on 3 ranks with
+    deep halos forced (its own mode is the exchange), each bit for bit its 1-rank run."""
+    from references import assert_scene_mass
+
+    from scourhpc.scene import load_scene
+
+    deep3 = n == "3deep"
+    ref, run = (artificial_runs[1], artificial_runs[n]) if deep3 else (dambreak_runs[1], dambreak_runs[n])
+    n = 3 if deep3 else n
     i1, i = run_json(ref), run_json(run)
     assert i["status"] == "completed" and i["ranks"] == n and len(i["devices"]) == n
-    assert i["steps"] == i1["steps"] >= 190
+    assert i["steps"] == i1["steps"] >= (90 if deep3 else 190)
     assert i["particles"] == i1["particles"]
-    assert i["mass_final"] == i1["mass_final"] == i1["mass_initial"]
+    assert i["mass_final"] == i1["mass_final"]
+    assert_scene_mass(i, load_scene("dambreak2d"))
     dev = compare_runs(ref, run)
-    print(f"\n{n} ranks vs 1: max relative deviation {dev}")
-    for k, v in dev.items():
-        assert v <= TOL, (k, v)
+    print(f"\n{n} ranks vs 1{' (deep halos forced)' if deep3 else ''}: max relative deviation {dev}")
+    assert_identical(dev)
     d = i["decomposition"]
     assert d["axis"] == "x" and len(d["cuts_final"]) == n - 1
+    assert d["halo_mode"] == "deep" and d["halo_depth"] == (1 if deep3 else 3), d  # the rates pass alone / + 2
     # 2h per chained pass + skin, plus (wall-velocity pass) the largest wall-mirror offset along x: the back
-    # wall's mirror points lie up to ~2.5 dx inside the fluid
+    # wall's mirror points lie up to ~2.5 dx inside the fluid; the artificial plan reads no mirror point
     reach = d["halo_mirror_reach"]
-    assert (reach > 1.5 * i["dx"]) if d["halo_mode"] == "deep" else reach >= 0.0
+    assert reach == 0.0 if deep3 else reach > 1.5 * i["dx"]
     assert d["halo_width"] == pytest.approx((2.0 * d["halo_depth"] + 0.25) * i["h"] + reach)
     assert sum(d["particles_per_rank_final"]) == sum(i["particles"].values())
     assert all(h > 0 for h in d["halo_particles_per_rank"])
-    for k in ("halo_pack", "halo_transfer", "halo_unpack", "migrate", "rates", "stress", "neighbours"):
+    for k in ("halo_pack", "halo_transfer", "halo_unpack", "migrate", "rates", "neighbours", *(() if deep3 else
+                                                                                                   ("stress",))):
         assert i["time_per_pass"][k] > 0, k
 
 
@@ -215,8 +240,8 @@ def test_overlap_is_bit_identical(dambreak_runs, tmp_path):
     ranks = i["ranks_detail"]
     print(f"\noverlap, 2 ranks: deviation from no overlap {dev_off}; band redone / sub-problem / owned / halo per "
           f"rank {[(r['mean_band'], r['mean_band_subproblem'], r['n_own'], round(r['mean_halo'])) for r in ranks]}")
-    assert all(v == 0.0 for v in dev_off.values()), dev_off
-    assert all(v <= TOL for v in dev_1.values()), dev_1
+    assert_identical(dev_off, "overlap vs none")
+    assert_identical(dev_1, "overlap vs 1 rank")
     for k in ("halo_band", "band_rates", "band_stress", "halo_transfer"):
         assert i["time_per_pass"][k] > 0, k
     assert all(0 < r["mean_band"] <= r["mean_band_subproblem"] <= r["n_own"] + r["mean_halo"] + 1 for r in ranks)
@@ -224,18 +249,16 @@ def test_overlap_is_bit_identical(dambreak_runs, tmp_path):
 
 @mpi
 @pytest.mark.mpi
-def test_overlap_exchange_mode(tmp_path):
+def test_overlap_exchange_mode(artificial_runs, tmp_path):
     """The same with artificial viscosity (the rates pass alone: 2h exchange halos, a band of 2h + skin): 3 ranks
-    with overlap against 1 rank, bit for bit; the band is a part of the slab only."""
-    args = ["dambreak2d", "--end-time", "0.006", "--set", "output.snapshot_interval=0.003",
-            "--set", "physics.viscosity=\"artificial\""]
-    r1 = mpirun(1, tmp_path / "n1", args)
-    r3 = mpirun(3, tmp_path / "n3", args, {"SCOURHPC_HALO_OVERLAP": "on"})
-    assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr
+    with overlap against 1 rank and against 3 ranks with deep halos, bit for bit; the band is a part of the slab
+    only."""
+    r3 = mpirun(3, tmp_path / "n3", ARTIFICIAL, {"SCOURHPC_HALO_OVERLAP": "on"})
+    assert r3.returncode == 0, r3.stderr
     i = run_json(tmp_path / "n3")
     assert i["decomposition"]["halo_mode"] == "exchange" and i["decomposition"]["halo_overlap"] == "on"
-    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
-    assert all(v == 0.0 for v in dev.values()), dev
+    assert_identical(compare_runs(artificial_runs[1], tmp_path / "n3"), "vs 1 rank")
+    assert_identical(compare_runs(artificial_runs["3deep"], tmp_path / "n3"), "vs deep halos")
     mid = i["ranks_detail"][1]  # two faces, yet most of its slab is interior
     print(f"\noverlap, exchange mode, 3 ranks: middle rank redoes {mid['mean_band']:.0f} of {mid['n_own']} + "
           f"{mid['mean_halo']:.0f} halo particles (sub-problem {mid['mean_band_subproblem']:.0f})")
@@ -279,8 +302,7 @@ def test_overlap_face_through_an_obstacle(tmp_path):
     widths = [[w / i["h"] for w in r["band_widths"]] for r in i["ranks_detail"]]
     print(f"\noverlap through a sill: band / sub-problem depths (h) per rank {widths}")
     assert all(b == pytest.approx(6.25) and sub > 12.5 + 1.0 for b, sub in widths)
-    dev = compare_runs(tmp_path / "n1", tmp_path / "n2")
-    assert all(v == 0.0 for v in dev.values()), dev
+    assert_identical(compare_runs(tmp_path / "n1", tmp_path / "n2"))
 
 
 @mpi
@@ -297,8 +319,7 @@ def test_mirror_pressure_walls_match_one_rank(tmp_path):
     assert r1.returncode == 0 and r2.returncode == 0 and r3.returncode == 0, r1.stderr + r2.stderr + r3.stderr
     assert "mirror_boundary" in {e["name"] for e in run_json(tmp_path / "n1")["effects"]}
     for n in ("n2", "n3"):
-        dev = compare_runs(tmp_path / "n1", tmp_path / n)
-        assert all(v == 0.0 for v in dev.values()), (n, dev)
+        assert_identical(compare_runs(tmp_path / "n1", tmp_path / n), n)
 
 
 @mpi
@@ -312,9 +333,7 @@ def test_shifting_matches_one_rank(tmp_path):
     r3 = mpirun(3, tmp_path / "n3", args)
     assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr
     assert run_json(tmp_path / "n3")["decomposition"]["halo_depth"] >= 2
-    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
-    for k, v in dev.items():
-        assert v <= TOL, (k, v)
+    assert_identical(compare_runs(tmp_path / "n1", tmp_path / "n3"))
     # issue 4: run.json's shifting log, reduced over the ranks (halo copies not counted), equals the 1-rank one
     l1, l3 = run_json(tmp_path / "n1")["shifting"], run_json(tmp_path / "n3")["shifting"]
     assert [e["time"] for e in l1] == [e["time"] for e in l3] and len(l1) >= 2
@@ -362,30 +381,6 @@ snapshot_interval = {si}
 
 @mpi
 @pytest.mark.mpi
-def test_particles_cross_two_slabs(tmp_path):
-    """Uniform slabs of 1/3 m, no rebalancing: the block (x 0.04..0.24 m) travels 0.65 m, so every particle
-    leaves slab 0 and ends in slab 2, migrating across two faces; all arrive, with the 1-rank state."""
-    scene = tmp_path / "crossing.toml"
-    scene.write_text(CROSSING.format(end=0.01625, periodic="", gi=0.001, si=0.01625 / 2))
-    env = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
-    r1 = mpirun(1, tmp_path / "n1", [str(scene)], env)
-    r3 = mpirun(3, tmp_path / "n3", [str(scene)], env)
-    assert r1.returncode == 0 and r3.returncode == 0, r1.stderr + r3.stderr
-    cuts = run_json(tmp_path / "n3")["decomposition"]["cuts_final"]
-    first, _ = by_id(snapshots(tmp_path / "n3")[0])
-    last, _ = by_id(snapshots(tmp_path / "n3")[-1])
-    assert np.array_equal(first["id"], last["id"]) and len(np.unique(last["id"])) == len(last["id"]) == 200
-    assert np.all(decomp.owners(first["position"][:, 0], cuts) == 0)
-    assert np.all(decomp.owners(last["position"][:, 0], cuts) == 2)
-    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
-    print(f"\ncrossing, 3 ranks vs 1: {dev}")
-    for k in ("position", "velocity", "density", "pressure"):
-        assert dev[k] <= TOL, (k, dev[k])
-    assert np.allclose(last["velocity"][:, 0], 40.0, rtol=1e-3)
-
-
-@mpi
-@pytest.mark.mpi
 def test_periodic_seam(tmp_path):
     """The same block through the periodic seam of a 1 m period: ranks 0 and 2 exchange halos and migrants
     across it."""
@@ -399,9 +394,7 @@ def test_periodic_seam(tmp_path):
     first, _ = by_id(snapshots(tmp_path / "n3")[0])
     last, _ = by_id(snapshots(tmp_path / "n3")[-1])
     assert np.all(last["position"][:, 0] < first["position"][:, 0])  # moved 0.8 m forward: all wrapped
-    dev = compare_runs(tmp_path / "n1", tmp_path / "n3")
-    for k in ("position", "velocity", "density", "pressure"):
-        assert dev[k] <= TOL, (k, dev[k])
+    assert_identical(compare_runs(tmp_path / "n1", tmp_path / "n3"))
     halo = run_json(tmp_path / "n3")["decomposition"]["halo_particles_per_rank"]
     print(f"\nseam: mean halo particles per rank {halo}")
     # the ranks at the seam see it like any other face: infinite end slabs made their halos whole partner
@@ -427,9 +420,7 @@ def test_rebalancing_evens_a_skewed_start(tmp_path, dambreak_runs):
     assert d["imbalance_final"] <= 0.2
     print(f"\nimbalance: initial {d['imbalance_initial']:.3f}, after each rebalance "
           f"{[round(ev['count_imbalance_after'], 3) for ev in bal]}, final {d['imbalance_final']:.3f}")
-    dev = compare_runs(dambreak_runs[1], out)
-    for k, v in dev.items():
-        assert v <= TOL, (k, v)
+    assert_identical(compare_runs(dambreak_runs[1], out))
 
 
 @mpi
@@ -444,9 +435,7 @@ def test_time_weighted_rebalancing(tmp_path, dambreak_runs):
     bal = run_json(out)["balance"]
     assert len(bal) == 3 and all(ev["by"] == "time" and ev["imbalance_before"] >= 0 for ev in bal)
     assert bal[0]["particles_after"] != bal[0]["particles_before"]  # the skewed start did move
-    dev = compare_runs(dambreak_runs[1], out)
-    for k, v in dev.items():
-        assert v <= TOL, (k, v)
+    assert_identical(compare_runs(dambreak_runs[1], out))
 
 
 @mpi
@@ -469,6 +458,10 @@ def test_rank_failure_stops_the_job(tmp_path, rank):
 @pytest.mark.mpi
 def test_sediment_scene_matches_one_rank(tmp_path):
     """erodible_dambreak2d (coarse): halos carry the sediment fields (yielded flags, concentration, stresses)."""
+    from references import assert_scene_mass
+
+    from scourhpc.scene import load_scene
+
     # 0.012 s: ~70 steps since the scene's viscosity is bounded (issue 22; 0.004 s took 24)
     args = ["erodible_dambreak2d", "--end-time", "0.012", "--set", "scene.dx=0.02",
             "--set", "output.snapshot_interval=0.006", "--set", "output.profile_times=[0.0, 0.012]"]
@@ -478,14 +471,14 @@ def test_sediment_scene_matches_one_rank(tmp_path):
     assert r2.returncode == 0, r2.stdout + r2.stderr
     i1, i2 = run_json(tmp_path / "n1"), run_json(tmp_path / "n2")
     assert i2["ranks"] == 2 and i2["steps"] == i1["steps"] > 50
-    assert i2["mass_final"] == i1["mass_final"] == i1["mass_initial"]
-    dev = compare_runs(tmp_path / "n1", tmp_path / "n2")
-    for k, v in dev.items():
-        assert v <= TOL, (k, v)
+    assert i2["mass_final"] == i1["mass_final"]
+    assert_scene_mass(i2, load_scene("erodible_dambreak2d", ["scene.dx=0.02"]))
+    assert_identical(compare_runs(tmp_path / "n1", tmp_path / "n2"))
     fa, _ = by_id(snapshots(tmp_path / "n1")[-1])
     fb, _ = by_id(snapshots(tmp_path / "n2")[-1])
-    assert np.array_equal(fa["yielded"], fb["yielded"])
-    assert np.max(np.abs(fa["concentration"] - fb["concentration"])) <= TOL
+    assert sorted(fa) == sorted(fb)
+    for k in fa:  # every snapshot field, the sediment ones (yielded, concentration, stresses) included
+        assert np.array_equal(fa[k], fb[k]), k
 
 
 @mpi

@@ -1,6 +1,7 @@
 """Fast slab crossing under MPI (issue 7): a free block of water at the speed the sound-speed step allows
 (u dt = 0.2 h per step: 2/3 of the Courant distance 0.3 h, 80 % of the halo skin 0.25 h) crosses every slab
-face with 2 and 3 ranks: all particles arrive, with the same count and mass, in the state of the 1-rank run.
+face with 2 and 3 ranks: all particles arrive, with the same count and mass, in the state of the 1-rank run bit
+for bit (this replaced test_parallel's block crossing two slabs at a uniform 40 m/s, a weaker copy).
 Plus the faults under MPI: a NaN planted on rank 1, a raising rank, and resuming after both."""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+from references import assert_scene_mass
 from stab_common import (
     assert_finite,
     assert_healthy,
@@ -26,7 +28,7 @@ from scourhpc.io import latest_snapshot
 pytestmark = [pytest.mark.mpi, pytest.mark.skipif(not mpi_ready(), reason="needs mpi4py and an mpiexec (mpich)")]
 CE = 10
 U, DU, C0 = 40.0, 2.0, 60.0
-TOL = 1e-5  # relative to the field's largest magnitude in the 1-rank run (tests/test_parallel.py)
+TOL_SERIAL = 1e-5  # against the serial solver, relative to the field's largest magnitude (see test_fast_slab_crossing)
 UNIFORM = {"SCOURHPC_SLAB_INIT": "uniform", "SCOURHPC_BALANCE_EVERY": "0"}
 
 
@@ -89,13 +91,14 @@ def test_fast_slab_crossing(runs, n):
     assert out[0][1]["status"] == "completed" and out[0][1]["steps"] == ref["steps"]
     assert info["status"] == "completed" and info["ranks"] == n
     assert info["particles"] == ref["particles"]
-    assert info["mass_final"] == info["mass_initial"] == ref["mass_initial"]
+    assert info["mass_final"] == ref["mass_final"]
+    assert_scene_mass(info, s.scene)
     assert info["steps"] == ref["steps"]
     cuts = np.asarray(info["decomposition"]["cuts_final"])
     first, _ = snapshot_by_id(snaps(run)[0])
     last, a = snapshot_by_id(snaps(run)[-1])
     assert_healthy(last, s.model.table, s.scene.stability.density_band, ini, None, info, f"{n} ranks")
-    assert np.array_equal(first["id"], last["id"]) and len(last["id"]) == 200  # all arrive, none twice
+    assert np.array_equal(first["id"], last["id"]) and len(np.unique(last["id"])) == len(last["id"]) == 200
     assert np.all(np.searchsorted(cuts, first["position"][:, 0], side="right") == 0)
     assert np.all(np.searchsorted(cuts, last["position"][:, 0], side="right") == n - 1)  # every face crossed
     dev, dev_serial = deviation(ref_dir, run), deviation(out[0][0], run)
@@ -104,10 +107,9 @@ def test_fast_slab_crossing(runs, n):
           f"{info['decomposition']['skin_warnings']}, cuts {cuts.round(3).tolist()}; max relative deviation from "
           f"1 rank {dev}; from the serial solver {dev_serial}")
     assert step <= 0.25 * s.scene.h  # within the halo skin
-    for k, v in dev.items():
-        assert v <= TOL, (k, v)
+    assert all(v == 0.0 for v in dev.values()), dev  # the 1-rank decomposition's order: bit for bit
     for k in ("position", "velocity", "density"):  # another summation order: float32 rounding only
-        assert dev_serial[k] <= TOL, (k, dev_serial[k])
+        assert dev_serial[k] <= TOL_SERIAL, (k, dev_serial[k])
     assert abs(last["velocity"][:, 0].mean() - U) <= 1e-4 * U  # momentum: the mean speed stays U
     assert np.ptp(last["density"]) > 1.0  # the collision did compress the block (kg/m^3)
 

@@ -3,6 +3,7 @@ Found by a 282 300-step H/40 Poiseuille run: with the float32 period (1.9e-10 m 
 wrapped to x = L + 1.5e-10 m and the monitor stopped the run for leaving through a closed side."""
 
 import numpy as np
+import pytest
 import warp as wp
 
 from scourhpc.kernels.neighbours import wrap_x
@@ -31,6 +32,24 @@ def test_wrap_stays_inside_the_period():
 
 
 def test_model_period_is_the_float64_domain_length():
+    """The integrator's period is the float64 nearest the domain length as the scene file writes it (not the
+    float32 one), and the lattice closes over the seam: the last column's image lies one dx before the first."""
+    import math
+    import tomllib
+    from fractions import Fraction
+    from pathlib import Path
+
+    from scourhpc.build import build_particles
+    from scourhpc.phases import build_table
+
     scene = load_scene("poiseuille_bingham2d")
     m = Model(scene, "cpu")
-    assert m.period_x == scene.domain_max[0] - scene.domain_min[0]
+    case = Path(__file__).resolve().parents[1] / "scourhpc" / "cases" / "poiseuille_bingham2d.toml"
+    dom = tomllib.loads(case.read_text())["domain"]
+    exact = Fraction(str(dom["max"][0])) - Fraction(str(dom["min"][0]))  # the decimal length, exactly
+    assert abs(Fraction(m.period_x) - exact) <= Fraction(math.ulp(float(exact))) / 2
+    assert m.period_x != float(np.float32(float(exact)))
+    p = build_particles(scene, build_table(scene))
+    x = np.unique(p.position[p.phase == m.table.names.index("slurry"), 0])
+    assert len(x) * scene.dx == pytest.approx(m.period_x, rel=1e-12)
+    assert x[0] + m.period_x - x[-1] == pytest.approx(scene.dx, rel=1e-9)

@@ -401,10 +401,14 @@ def test_concentration_ratio_and_empty_support():
     a = b * RNG.uniform(0.0, 1.0, k)
     b[:3] = 0.0
     a[:3] = [0.0, 0.0, 1e-5]
+    a[3] = b[3] * (1 + 3e-7)  # round-off in the sums: a hair above b reads as all sediment, not more
     _, conc = run_susp(1.0, np.zeros(k), 0.3, a, b)
-    assert np.all(np.isfinite(conc)) and np.all(conc[:3] == 0.0)
+    assert np.all(np.isfinite(conc)) and np.all(conc[:3] == 0.0)  # an empty support holds no sediment
+    a32, b32 = f32(a).astype(np.float64), f32(b).astype(np.float64)
+    ref = np.divide(a32, b32, out=np.zeros(k), where=b32 > 0)  # eq. 3.40 in float64: the volume ratio
+    assert np.allclose(conc[4:], ref[4:], rtol=2e-7, atol=0.0)
+    assert conc[3] == 1.0
     assert np.allclose(conc, suspension.concentration_np(f32(a), f32(b)), rtol=1e-5, atol=1e-7)
-    assert np.all((conc >= 0) & (conc <= 1))
 
 
 def test_concentration_at_a_flat_bed():

@@ -30,11 +30,21 @@ def _with_blob(rho_blob: float, rho_bulk_one: float | None = None) -> tuple[Solv
 
 
 def test_spray_outside_the_band_is_counted_not_fatal():
-    s, _ = _with_blob(1.3 * 1000.0)
-    assert s.monitor.spray_neighbours == 7  # a quarter of the 2-D support at h = 1.5 dx
+    s, _ = _with_blob(1.2637 * 1000.0)
+    h = s.state.host()
+    x, water = h["position"], h["phase"] == s.model.table.names.index("water")
+    r2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2)
+    nb = np.sum((r2 < (2 * s.scene.h) ** 2) & water[None, :], axis=1) - 1  # water neighbours within 2h, float64
+    # a full support on the lattice at h = 1.5 dx: 28 neighbours with the circle r = 2h = 3 dx, on which 4 lie
+    # (24 strictly inside); spray has fewer than a quarter of one
+    full = np.sum((r2 <= (2 * s.scene.h) ** 2 * (1 + 1e-9)) & water[None, :], axis=1) - 1
+    assert full[water].max() == 28 and s.monitor.spray_neighbours == 28 // 4
     d = s.monitor.check()
-    assert d["max_density_deviation"] == pytest.approx(0.3, rel=1e-4)  # the blob is outside the 20 % band
-    assert s.monitor.spray_out_of_band == 3
+    dev = np.abs(h["density"][water].astype(np.float64) / 1000.0 - 1.0)
+    assert d["max_density_deviation"] == pytest.approx(dev.max(), rel=1e-6)  # the device reduction = numpy
+    assert dev.max() > s.scene.stability.density_band  # the blob is outside the band
+    out = dev > s.scene.stability.density_band
+    assert np.sum(nb[water][out] < 7) == s.monitor.spray_out_of_band == 3  # the blob, and only it, is spray
 
 
 def test_resolved_particle_outside_the_band_still_fails():

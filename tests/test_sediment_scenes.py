@@ -84,7 +84,18 @@ def test_erodible_dambreak_short_run(tmp_path):
     for k in ("position", "velocity", "density", "pressure", "concentration"):
         assert np.all(np.isfinite(h[k])), k
     sed = h["phase"] == 1
-    assert 0.0 <= h["concentration"].min() and h["concentration"].max() <= 1.0
+    # c_v of eq. 3.40 recomputed in float64 from the final state: yielded saturated-sediment volume over all the
+    # volume within 2h (i included, walls too). The run's value is from the last evaluation, with the yielded flags
+    # before it: measured, 99.3 % of the 3250 mobile particles agree within 6e-7, the rest (next to a particle
+    # that yielded in the last step) by up to 0.06, about one neighbour's volume share
+    t = s.model.table
+    x, ph = h["position"], h["phase"]
+    vol = t.mass[ph] / h["density"].astype(np.float64)
+    near = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2) < (2 * scene.h) ** 2
+    ref = (near @ (vol * (t.sed[ph] > 0.5) * h["yielded"])) / (near @ vol)
+    err = np.abs(h["concentration"] - ref)[t.mobile[ph] > 0]
+    assert np.mean(err < 1e-5) >= 0.98 and err.max() < 0.15, (np.mean(err < 1e-5), err.max())
+    assert h["concentration"][sed].max() > 0.1  # some of the bed's surface did yield
     assert h["yielded"][sed].mean() < 0.5  # most of the bed stays unyielded early on
     # the un-yielded bed below the top rows rests on the floor (effects/plug_anchor.py): before plugs were
     # anchored it was dragged along by the yielded top rows, 1.5-1.9 mm/s on average at 0.05 s

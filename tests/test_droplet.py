@@ -19,20 +19,16 @@ The bounds below leave margin on each."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from bench import bench_module
 
 from scourhpc.scene import apply_overrides, load_scene, load_scene_dict, validate
 from scourhpc.solver import Solver
 
-ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("droplet_bench", ROOT / "workflows" / "bench" / "droplet.py")
-bench = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench)
+bench = bench_module("droplet")
 
 DX = 8e-5
 HALF_PLATE = 3e-3

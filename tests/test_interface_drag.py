@@ -1,20 +1,16 @@
 """workflows/bench/interface_drag.py: the pressure force of eq. 3.5 on the water, checked against a hand-written
 float64 reference, Newton's third law, a symmetric lattice, and the momentum budget of a real short run."""
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
+from bench import BENCH, bench_module
 
 from scourhpc.scene import load_scene
 from scourhpc.solver import Solver
 
-ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("interface_drag", ROOT / "workflows" / "bench" / "interface_drag.py")
-drag = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(drag)
+drag = bench_module("interface_drag")
 
 
 def _pair_force_by_hand(xi, xj, mi, mj, pi, pj, ri, rj, h):
@@ -59,7 +55,7 @@ def test_a_uniform_pressure_on_a_full_lattice_pushes_nothing():
 def test_the_budget_of_a_dam_break_accounts_for_its_momentum(tmp_path):
     """Over a rigid floor the water's x-momentum grows at the rate of the pressure forces on it (its viscosity is
     1e-6 Pa s): the mean force over the snapshots matches dP_x/dt, and the back wall does most of the pushing."""
-    scene = load_scene(str(ROOT / "workflows" / "bench" / "rigid_bed_dambreak2d.toml"),
+    scene = load_scene(str(BENCH / "rigid_bed_dambreak2d.toml"),
                        ["scene.dx=0.02", "scene.end_time=0.1", "output.snapshot_interval=0.025",
                         "output.profile_times=[]"])
     Solver(scene, device="cpu").run(tmp_path, progress=False)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -14,13 +13,11 @@ import h5py
 import numpy as np
 import pytest
 import xarray as xr
+from bench import postproc_module
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "postproc" / "erosion.py"
-_spec = importlib.util.spec_from_file_location("postproc_erosion", SCRIPT)
-erosion = importlib.util.module_from_spec(_spec)
-sys.modules[_spec.name] = erosion  # dataclasses look their module up there
-_spec.loader.exec_module(erosion)
+erosion = postproc_module("erosion")
 
 X = np.linspace(-1.0, 1.0, 401)  # 5 mm spacing, as the scene's profile_dx
 BED0 = 0.06

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from bench import BENCH, bench_module, postproc_module
 from references import assert_scene_mass
 
 from scourhpc.build import Particles
@@ -201,10 +202,7 @@ def test_collapse_onset_does_not_depend_on_dt(tmp_path):
     Measured on the dev VM: max speed 0.192 / 0.192 m/s, yielded 43 / 44 %, runout 0.2017 / 0.2018 m. Before
     the holding test applied to yielded particles too (effects/yield_dp.py), the run at dt / 2 did not fail at
     all within 0.12 s (4 mm/s, 5-8 % yielded) while the one at dt did."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
-    from collapse import deposit_metrics
+    deposit_metrics = bench_module("collapse").deposit_metrics
 
     dx, out = 0.005, []
     for vn in (0.125, 0.0625):
@@ -230,12 +228,9 @@ def test_sediment_collapse_comes_to_rest(tmp_path):
     flagged yielded by the residual acoustic noise), runout 0.3277 m, slope 16.8 deg. With the paper's DBC walls
     (before physics.boundary = "mdbc") this deposit did not stop before it reached the end wall at x = 0.5 m, at
     8 deg; on mirror walls with plugs that ignored the floor beside yielded sediment, its toe crept at 1 cm/s."""
-    import sys
-
     from scourhpc.io.snapshots import read_snapshot
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
-    from collapse import deposit_metrics
+    deposit_metrics = bench_module("collapse").deposit_metrics
 
     dx = 0.01
     scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.96",
@@ -285,10 +280,7 @@ def test_sediment_collapse_fails_from_rest(tmp_path):
     benchmark workflows/bench/collapse.py. Measured here on the dev VM (session 7): runout 0.2090 m, 41 %
     yielded, max speed 0.41 m/s; the same to 0.1 mm with the viscous number halved (dt / 2), which
     test_collapse_onset_does_not_depend_on_dt checks at 0.04 s."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
-    from collapse import deposit_metrics
+    deposit_metrics = bench_module("collapse").deposit_metrics
 
     dx = 0.005
     scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.08",
@@ -339,7 +331,7 @@ def test_a_resumed_run_writes_the_profiles_from_its_start_on(tmp_path):
     with xr.open_dataset(tmp_path / "b" / "profiles.nc") as ds:
         assert np.allclose(ds["time"].values, [0.02, 0.03])
     # the benchmark's history of the two segments (collapse.py --from a b): one row per time, pressure finite
-    bench = Path(__file__).resolve().parents[1] / "workflows" / "bench" / "collapse.py"
+    bench = BENCH / "collapse.py"
     r = subprocess.run([sys.executable, str(bench), "--dx", "0.01", "--from", str(tmp_path / "a"), str(tmp_path / "b"),
                         "--out", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -369,13 +361,7 @@ def test_erodible_shallow_bed_scours_at_the_gate_and_deposits_downstream(tmp_pat
     (|x| < 0.1 m), the eroded sediment lies ahead of it as a deposit, the bed under the resting column upstream
     stays where it was, and the postproc metrics (postproc/erosion.py) read it so. Before the traction criterion
     (issue 22) the bed's largest lowering was at the back wall (x = -0.5), none at the gate."""
-    import importlib.util
-    import sys
-
-    spec = importlib.util.spec_from_file_location("erosion", ROOT / "postproc" / "erosion.py")
-    erosion = importlib.util.module_from_spec(spec)
-    sys.modules["erosion"] = erosion
-    spec.loader.exec_module(erosion)
+    erosion = postproc_module("erosion")
     scene = load_scene("erodible_dambreak2d_shallow", ["scene.dx=0.02", "scene.end_time=0.5",
                                                        "output.profile_times=[0.0, 0.5]"])
     info = Solver(scene, "cpu").run(tmp_path / "run", progress=False)

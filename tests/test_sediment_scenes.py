@@ -1,7 +1,6 @@
 """Sediment scenes (paper section 3.4): Bingham Poiseuille against FORMULAS.md section 2, the erodible dam break
 stays finite with exact mass per phase, and a water-only scene compiles none of the sediment code."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +11,6 @@ from references import assert_scene_mass
 from scourhpc.build import Particles
 from scourhpc.scene import load_scene, load_scene_dict, validate
 from scourhpc.solver import Solver
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bingham(y, G=200.0, mu=1.0, tau0=0.6, H=0.01):

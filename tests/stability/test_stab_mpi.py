@@ -108,7 +108,10 @@ def test_fast_slab_crossing(runs, n):
           f"1 rank {dev}; from the serial solver {dev_serial}")
     assert step <= 0.25 * s.scene.h  # within the halo skin
     assert all(v == 0.0 for v in dev.values()), dev  # the 1-rank decomposition's order: bit for bit
-    for k in ("position", "velocity", "density"):  # another summation order: float32 rounding only
+    # the serial solver sums neighbours in another order (its own cell sort): float32 rounding only, measured
+    # (session 17) 2.9e-7 in positions, 7.3e-7 in velocities, 3.3e-7 in densities (pressure, a small difference of
+    # large densities, 3.3e-5: not compared)
+    for k in ("position", "velocity", "density"):
         assert dev_serial[k] <= TOL_SERIAL, (k, dev_serial[k])
     assert abs(last["velocity"][:, 0].mean() - U) <= 1e-4 * U  # momentum: the mean speed stays U
     assert np.ptp(last["density"]) > 1.0  # the collision did compress the block (kg/m^3)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shutil
 import sys
 import time as _time
 from typing import TextIO
@@ -74,10 +75,12 @@ class Progress:
         self._step = 0
         self._bar: _Bar | None = None
         if enabled and self.tty:
-            # the pacing is ours (mininterval 0: draw when told); total > 0 keeps the percentage defined
+            # the pacing is ours (mininterval 0: draw when told); total > 0 keeps the percentage defined; the size
+            # given, since tqdm draws nothing on a terminal that reports 0 columns (a pty nobody sized)
+            cols, rows = shutil.get_terminal_size((120, 24))
             self._bar = _Bar(total=self.end_time if self.end_time > 0 else 1.0, file=self.stream,
                              bar_format=_BAR_FORMAT, mininterval=0.0, miniters=1, smoothing=0.0, leave=True,
-                             ascii="-#", dynamic_ncols=False)
+                             ascii="-#", ncols=cols, nrows=rows, dynamic_ncols=False)
 
     def update(self, t: float, dt: float, step: int) -> None:
         if not self.enabled:

@@ -1,17 +1,16 @@
 """Sediment scenes (paper section 3.4): Bingham Poiseuille against FORMULAS.md section 2, the erodible dam break
 stays finite with exact mass per phase, and a water-only scene compiles none of the sediment code."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
+from bench import BENCH, bench_module, postproc_module
+from references import assert_scene_mass
 
 from scourhpc.build import Particles
 from scourhpc.scene import load_scene, load_scene_dict, validate
 from scourhpc.solver import Solver
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bingham(y, G=200.0, mu=1.0, tau0=0.6, H=0.01):
@@ -78,12 +77,23 @@ def test_erodible_dambreak_short_run(tmp_path):
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"
-    assert info["mass_final"] == info["mass_initial"]  # exact per phase
+    assert_scene_mass(info, scene)
     h = s.state.host()
     for k in ("position", "velocity", "density", "pressure", "concentration"):
         assert np.all(np.isfinite(h[k])), k
     sed = h["phase"] == 1
-    assert 0.0 <= h["concentration"].min() and h["concentration"].max() <= 1.0
+    # c_v of eq. 3.40 recomputed in float64 from the final state: yielded saturated-sediment volume over all the
+    # volume within 2h (i included, walls too). The run's value is from the last evaluation, with the yielded flags
+    # before it: measured, 99.3 % of the 3250 mobile particles agree within 6e-7, the rest (next to a particle
+    # that yielded in the last step) by up to 0.06, about one neighbour's volume share
+    t = s.model.table
+    x, ph = h["position"], h["phase"]
+    vol = t.mass[ph] / h["density"].astype(np.float64)
+    near = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2) < (2 * scene.h) ** 2
+    ref = (near @ (vol * (t.sed[ph] > 0.5) * h["yielded"])) / (near @ vol)
+    err = np.abs(h["concentration"] - ref)[t.mobile[ph] > 0]
+    assert np.mean(err < 1e-5) >= 0.98 and err.max() < 0.15, (np.mean(err < 1e-5), err.max())
+    assert h["concentration"][sed].max() > 0.1  # some of the bed's surface did yield
     assert h["yielded"][sed].mean() < 0.5  # most of the bed stays unyielded early on
     # the un-yielded bed below the top rows rests on the floor (effects/plug_anchor.py): before plugs were
     # anchored it was dragged along by the yielded top rows, 1.5-1.9 mm/s on average at 0.05 s
@@ -189,10 +199,7 @@ def test_collapse_onset_does_not_depend_on_dt(tmp_path):
     Measured on the dev VM: max speed 0.192 / 0.192 m/s, yielded 43 / 44 %, runout 0.2017 / 0.2018 m. Before
     the holding test applied to yielded particles too (effects/yield_dp.py), the run at dt / 2 did not fail at
     all within 0.12 s (4 mm/s, 5-8 % yielded) while the one at dt did."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
-    from collapse import deposit_metrics
+    deposit_metrics = bench_module("collapse").deposit_metrics
 
     dx, out = 0.005, []
     for vn in (0.125, 0.0625):
@@ -218,12 +225,9 @@ def test_sediment_collapse_comes_to_rest(tmp_path):
     flagged yielded by the residual acoustic noise), runout 0.3277 m, slope 16.8 deg. With the paper's DBC walls
     (before physics.boundary = "mdbc") this deposit did not stop before it reached the end wall at x = 0.5 m, at
     8 deg; on mirror walls with plugs that ignored the floor beside yielded sediment, its toe crept at 1 cm/s."""
-    import sys
-
     from scourhpc.io.snapshots import read_snapshot
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
-    from collapse import deposit_metrics
+    deposit_metrics = bench_module("collapse").deposit_metrics
 
     dx = 0.01
     scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.96",
@@ -231,7 +235,8 @@ def test_sediment_collapse_comes_to_rest(tmp_path):
     s = Solver(scene, "cpu")
     out = tmp_path / "run"
     info = s.run(out, progress=False)
-    assert info["status"] == "completed" and info["mass_final"] == info["mass_initial"]
+    assert info["status"] == "completed"
+    assert_scene_mass(info, scene)
     sand = s.model.table.names.index("sand")
     hist = {}
     for f in sorted((out / "particles").glob("snap_*.h5")):
@@ -272,10 +277,7 @@ def test_sediment_collapse_fails_from_rest(tmp_path):
     benchmark workflows/bench/collapse.py. Measured here on the dev VM (session 7): runout 0.2090 m, 41 %
     yielded, max speed 0.41 m/s; the same to 0.1 mm with the viscous number halved (dt / 2), which
     test_collapse_onset_does_not_depend_on_dt checks at 0.04 s."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "workflows" / "bench"))
-    from collapse import deposit_metrics
+    deposit_metrics = bench_module("collapse").deposit_metrics
 
     dx = 0.005
     scene = load_scene("sediment_collapse2d", [f"scene.dx={dx}", "scene.end_time=0.08",
@@ -283,7 +285,7 @@ def test_sediment_collapse_fails_from_rest(tmp_path):
     s = Solver(scene, "cpu")
     info = s.run(tmp_path / "run", progress=False)
     assert info["status"] == "completed"
-    assert info["mass_final"] == info["mass_initial"]
+    assert_scene_mass(info, scene)
     h = s.state.host()
     sand = s.model.table.names.index("sand")
     m = deposit_metrics(h, sand, dx)
@@ -326,7 +328,7 @@ def test_a_resumed_run_writes_the_profiles_from_its_start_on(tmp_path):
     with xr.open_dataset(tmp_path / "b" / "profiles.nc") as ds:
         assert np.allclose(ds["time"].values, [0.02, 0.03])
     # the benchmark's history of the two segments (collapse.py --from a b): one row per time, pressure finite
-    bench = Path(__file__).resolve().parents[1] / "workflows" / "bench" / "collapse.py"
+    bench = BENCH / "collapse.py"
     r = subprocess.run([sys.executable, str(bench), "--dx", "0.01", "--from", str(tmp_path / "a"), str(tmp_path / "b"),
                         "--out", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -356,13 +358,7 @@ def test_erodible_shallow_bed_scours_at_the_gate_and_deposits_downstream(tmp_pat
     (|x| < 0.1 m), the eroded sediment lies ahead of it as a deposit, the bed under the resting column upstream
     stays where it was, and the postproc metrics (postproc/erosion.py) read it so. Before the traction criterion
     (issue 22) the bed's largest lowering was at the back wall (x = -0.5), none at the gate."""
-    import importlib.util
-    import sys
-
-    spec = importlib.util.spec_from_file_location("erosion", ROOT / "postproc" / "erosion.py")
-    erosion = importlib.util.module_from_spec(spec)
-    sys.modules["erosion"] = erosion
-    spec.loader.exec_module(erosion)
+    erosion = postproc_module("erosion")
     scene = load_scene("erodible_dambreak2d_shallow", ["scene.dx=0.02", "scene.end_time=0.5",
                                                        "output.profile_times=[0.0, 0.5]"])
     info = Solver(scene, "cpu").run(tmp_path / "run", progress=False)

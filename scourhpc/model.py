@@ -10,8 +10,11 @@ import warp as wp
 
 from scourhpc.build import Particles
 from scourhpc.effects.kernel import alpha_d
+from scourhpc.effects.particles import DECLARATION as PARTICLE
 from scourhpc.effects.plug_anchor import FLOATING
-from scourhpc.kernels.interactions import PhaseRow, Sim, fast_math_for, make_passes
+from scourhpc.effects.registry import field_set
+from scourhpc.kernels.interactions import PhaseRow, Sim
+from scourhpc.kernels.passes import fast_math_for, make_passes
 from scourhpc.kernels.neighbours import Grid, gather
 from scourhpc.phases import PhaseTable, build_table
 from scourhpc.plan import resolve
@@ -26,6 +29,7 @@ class Model:
         self.plan, self.effects = resolve(scene)
         self.fast_math = fast_math_for(device, self.plan)
         self.passes = make_passes(self.plan, self.fast_math)
+        self.fields = field_set(self.plan)  # the State's arrays, travelling, halo and snapshot fields
         h = scene.h
         ph = scene.physics
         sim = Sim()
@@ -118,16 +122,18 @@ def make_grid(scene: Scene) -> tuple[Grid, tuple[int, int, int], np.ndarray]:
 
 
 class State:
-    """Rank-local particle arrays on the device (SoA). Working arrays pack what the interaction loops read
-    together: pos = (x, y, z relative to the grid origin, rho), vel = (u, v, w, p)."""
+    """Rank-local particle arrays on the device (SoA), as the plan's effects declare them (effects/layer.py):
+    full size where the effect is on, 1-element placeholders for an absent effect's fields (kernels still take
+    them as arguments). Working arrays pack what the interaction loops read together: pos = (x, y, z relative to
+    the grid origin, rho), vel = (u, v, w, p)."""
 
-    FIELDS = ("posd", "rhod", "pos", "vel", "phase", "id", "yielded", "mirror")
+    # the particle's own fields that travel in every plan (sort, migration, halos)
+    FIELDS = tuple(f.name for f in PARTICLE.fields if f.travels)
 
     @property
     def fields(self) -> tuple[str, ...]:
-        """Arrays that travel with the particles (sort, migration, halos). The suspension concentration is an
-        output of the stress pass that snapshots record, so it travels too where the plan computes it."""
-        return self.FIELDS + (("conc",) if self.model.plan.suspension else ()) + (("anchor",) if self.plugs else ())
+        """Arrays that travel with the particles: FIELDS, then those the plan's effects declare travelling."""
+        return self.FIELDS + tuple(f for f in self.model.fields.travel if f not in self.FIELDS)
 
     @property
     def plugs(self) -> bool:
@@ -145,35 +151,12 @@ class State:
 
     def _alloc(self, cap: int) -> None:
         d = self.device
-        mk = lambda dt: wp.zeros(cap, dtype=dt, device=d)  # noqa: E731
-        self.posd, self.pos, self.vel = mk(wp.vec3d), mk(wp.vec4), mk(wp.vec4)
-        self.phase, self.id = mk(wp.int32), mk(wp.int32)
-        self.mirror = mk(wp.vec3)
-        self.posd0, self.vel0 = mk(wp.vec3d), mk(wp.vec3)  # the step-start copies the corrector reads
-        # float64 master copy of the density (pos.w is its float32 working copy): with the small time steps of
-        # viscous or sediment flows, dt * drho falls below half a float32 ulp of rho ~ 1000 (6e-5 kg/m^3) and a
-        # float32 sum would drop it, switching the continuity equation off for slow compressions
-        self.rhod, self.rhod0 = mk(wp.float64), mk(wp.float64)
-        self.acc, self.drho = mk(wp.vec3), mk(float)
-        lam = self.model.plan.laminar
-        one = lambda dt: wp.zeros(1, dtype=dt, device=d)  # noqa: E731 - placeholder for an absent effect's field
-        self.tau_a = mk(wp.vec3) if lam else one(wp.vec3)
-        self.tau_b = mk(wp.vec3) if lam else one(wp.vec3)
-        self.nu_dt = mk(float) if lam else one(float)
-        self.uvisc = mk(wp.vec3) if lam else one(wp.vec3)
-        self.mu_eff = mk(float) if lam else one(float)
-        # the other phase's traction on each sediment particle, from the rates pass, read by the next yield
-        # decision (effects/interface_traction.py); in the order of acc, so it does not travel with the particles
-        self.tau_if = mk(float) if self.model.plan.interface_traction else one(float)
-        # yielded flag (1 = moves); double-buffered: the stress pass reads neighbours' old flags (eq. 3.40)
-        self.yielded = wp.full(cap, 1.0, dtype=float, device=d)
-        self.yield_next = wp.full(cap, 1.0, dtype=float, device=d)
-        self.conc = mk(float) if self.model.plan.suspension else one(float)
-        # each plug's path length to the walls (effects/plug_anchor.py), relaxed once per evaluation
-        self.anchor = wp.full(cap, FLOATING, dtype=float, device=d) if self.plugs else one(float)
-        self.anchor_next = wp.full(cap, FLOATING, dtype=float, device=d) if self.plugs else one(float)
-
-        self.spare = {f: mk(getattr(self, f).dtype) for f in self.fields}
+        fs = self.model.fields
+        for f in fs.all:
+            size = cap if f.name in fs.full else 1
+            setattr(self, f.name, wp.full(size, f.fill, dtype=f.dtype, device=d) if f.fill else
+                    wp.zeros(size, dtype=f.dtype, device=d))
+        self.spare = {f: wp.zeros(cap, dtype=getattr(self, f).dtype, device=d) for f in self.fields}
 
     def load(self, p: Particles) -> None:
         m = self.model
@@ -216,22 +199,12 @@ class State:
             self.spare[f] = src
 
     def host(self) -> dict[str, np.ndarray]:
-        """Particle fields on the host (float64 positions, absolute coordinates)."""
+        """Particle fields on the host (float64 positions, absolute coordinates): the declared snapshot fields."""
         n, dim = self.n, self.model.scene.dim
-        vel = self.vel.numpy()[:n]
-        out = {
-            "position": self.posd.numpy()[:n, :dim],
-            "velocity": vel[:, :dim].astype(np.float64),
-            "density": self.rhod.numpy()[:n],
-            "pressure": vel[:, 3].astype(np.float64),
-            "phase": self.phase.numpy()[:n],
-            "id": self.id.numpy()[:n],
-            "wall_mirror": self.mirror.numpy()[:n, :dim].astype(np.float64),
-        }
-        if self.model.plan.yield_dp:
-            out["yielded"] = self.yielded.numpy()[:n] > 0.5
-        if self.model.plan.suspension:
-            out["concentration"] = self.conc.numpy()[:n].astype(np.float64)
-        if self.plugs:  # path length of each plug to the walls; FLOATING for the rest (effects/plug_anchor.py)
-            out["plug_anchor"] = self.anchor.numpy()[:n].astype(np.float64)
+        read: dict[str, np.ndarray] = {}
+        out = {}
+        for s in self.model.fields.snapshots:
+            if s.field not in read:
+                read[s.field] = getattr(self, s.field).numpy()[:n]
+            out[s.key] = s.convert(read[s.field], dim)
         return out

@@ -24,6 +24,7 @@ import warp as wp
 
 from scourhpc.build import build_particles
 from scourhpc.io import Progress, RunInfo, latest_snapshot, prune_after, versions, write_snapshot
+from scourhpc.kernels.evaluate import evaluate
 from scourhpc.kernels.integrate import corrector, predictor
 from scourhpc.kernels.neighbours import CellList
 from scourhpc.kernels.reduce import DT_CODES, REDUCE_THREADS, max_force, select_dt
@@ -126,32 +127,7 @@ class Solver:
             st.permute(order)
 
     def rates(self) -> None:
-        m, st, c = self.model, self.state, self.cells
-        if m.passes.wall_ghosts is not None:
-            with self.timer("wall_ghosts"):
-                wp.launch(m.passes.wall_ghosts, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
-                                                             m.sim, m.rows], outputs=[st.uvisc, st.rhod],
-                          device=self.device)
-        if m.passes.stress is not None:
-            with self.timer("stress"):
-                wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.uvisc, st.phase, c.starts, m.grid, m.sim,
-                                                        m.rows,
-                                                        m.jtab, st.yielded],
-                          outputs=[st.tau_a, st.tau_b, st.nu_dt, st.yield_next, st.conc, st.mu_eff, st.acc,
-                                   st.tau_if, int(self._decide_yield)], device=self.device)
-            st.yielded, st.yield_next = st.yield_next, st.yielded
-        with self.timer("rates"):
-            wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                   m.jtab, st.tau_a, st.tau_b, st.yielded, st.uvisc, st.mu_eff],
-                      outputs=[st.acc, st.drho, st.tau_if], device=self.device)
-            if m.passes.plug_velocity is not None:
-                wp.launch(m.passes.plug_anchor, st.n, inputs=[st.pos, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                             st.yielded, st.anchor], outputs=[st.anchor_next],
-                          device=self.device)
-                st.anchor, st.anchor_next = st.anchor_next, st.anchor
-                wp.launch(m.passes.plug_velocity, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim,
-                                                               m.rows, st.yielded, st.anchor], outputs=[st.uvisc],
-                          device=self.device)
+        evaluate(self.model, self.state, self.cells, self.timer, self._decide_yield)
 
     def _max_force(self) -> int:
         """Launch the eq. 3.9 maxima into _fmax; returns how many particles report a viscosity (0: none)."""

@@ -26,6 +26,8 @@ import numpy as np
 import warp as wp
 from numpy.typing import ArrayLike
 
+from scourhpc.effects.layer import Declaration, Field
+
 
 @wp.func
 def interface_traction(rho_i: float, a_if: wp.vec3, vol_i: float, face: float) -> float:
@@ -48,3 +50,13 @@ def interface_traction_np(rho: ArrayLike, a_if: ArrayLike, vol: ArrayLike, face:
 def is_dragged_np(tau_y: ArrayLike, tau_if: ArrayLike) -> np.ndarray:
     """Float64 reference of is_dragged."""
     return np.where(np.asarray(tau_if, np.float64) > np.asarray(tau_y, np.float64), 1.0, 0.0)
+
+
+# tau_if: written by the rates pass, read by the next yield decision; in the order of acc, so it does not travel
+DECLARATION = Declaration(
+    name="interface_traction",
+    active=lambda plan: plan.interface_traction,
+    reads_j=("mu_eff", "uvisc"),
+    writes=("tau_if",),
+    fields=(Field("tau_if", float),),
+)

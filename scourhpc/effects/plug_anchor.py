@@ -24,6 +24,8 @@ import numpy as np
 import warp as wp
 from numpy.typing import ArrayLike
 
+from scourhpc.effects.layer import Declaration, Field, Snapshot
+
 FLOATING = 1.0e30  # path length of a particle that is not an anchored plug
 
 
@@ -57,3 +59,16 @@ def anchor_sweep_np(x: ArrayLike, d: ArrayLike, is_wall: ArrayLike, is_plug: Arr
     via = np.where(near & wall[None, :], r, np.inf)
     via = np.minimum(via, np.where(near & plug[None, :], d[None, :] + r, np.inf))
     return np.where(plug, np.minimum(FLOATING, via.min(axis=1)), FLOATING)
+
+
+# Each plug's path length, relaxed once per evaluation (double-buffered), travels with the particles; plugs move
+# only with the stress form and the yield criterion (kernels/plugs.py)
+DECLARATION = Declaration(
+    name="plug_anchor",
+    active=lambda plan: plan.laminar and plan.yield_dp,
+    reads_j=("pos", "phase", "yielded", "anchor"),
+    writes=("anchor_next", "uvisc"),
+    fields=(Field("anchor", float, fill=FLOATING, travels=True, halo=("refresh",)),
+            Field("anchor_next", float, fill=FLOATING)),
+    snapshots=(Snapshot("plug_anchor", "anchor", lambda a, dim: a.astype(np.float64)),),
+)

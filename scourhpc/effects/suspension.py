@@ -19,9 +19,13 @@ one a granular flow (0.35), whatever dx (tests/test_suspension_onset.py).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 from numpy.typing import ArrayLike
+
+from scourhpc.effects.layer import Declaration, Field, Snapshot, StressTerms
 
 VAND_MAX = 0.3  # upper validity limit of eq. 3.42
 
@@ -71,3 +75,39 @@ def vand_viscosity_np(mu: ArrayLike, c_v: ArrayLike, threshold: float = VAND_MAX
     """Float64 reference of vand_viscosity, eq. 3.42 (checks the threshold)."""
     c = np.clip(np.asarray(c_v, np.float64), 0.0, check_vand_threshold(threshold))
     return np.asarray(mu, np.float64) * np.exp(2.5 * c / (1.0 - 39.0 / 64.0 * c))
+
+
+@wp.func
+def volume_pair(j: int, c: Any, p: Any, a: Any):
+    """Stress-pass pair term: j's volume into both sums of eq. 3.40, a.vols = (all, yielded saturated sediment)."""
+    a.vols += wp.vec2(p.vol_j, p.vol_j * p.jt[2] * c.yielded[j])
+    return a
+
+
+@wp.func
+def suspension_viscosity(mu_s: float, y: float, nu_t: float, rho_i: float, row: Any, a: Any) -> float:
+    """Yielded sediment whose solids fraction is below the threshold takes Vand's viscosity (3.42) of the liquid's
+    laminar + eddy viscosity (3.41: "mu the viscosity of eq. 3.14")."""
+    c_s = solids_fraction(concentration(a.vols[1], a.vols[0]), row.porosity)
+    if y > 0.5 and c_s < row.c_threshold:
+        mu_s = vand_viscosity(row.mu_liquid + rho_i * nu_t, c_s, row.c_threshold)
+    return mu_s
+
+
+@wp.func
+def store_concentration(i: int, out: Any, a: Any):
+    out.conc[i] = concentration(a.vols[1], a.vols[0])
+
+
+# c_v is an output of the stress pass that snapshots record: it travels with the particles and halos copy it
+DECLARATION = Declaration(
+    name="suspension",
+    active=lambda plan: plan.suspension,
+    reads_i=("phase",),
+    reads_j=("pos", "phase", "yielded"),
+    writes=("conc",),
+    fields=(Field("conc", float, travels=True, halo=("post_stress",)),),
+    snapshots=(Snapshot("concentration", "conc", lambda a, dim: a.astype(np.float64)),),
+    stress=StressTerms(acc={"vols": wp.vec2}, pair=volume_pair, viscosity=suspension_viscosity,
+                       store=store_concentration),
+)

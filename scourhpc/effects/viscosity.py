@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from scourhpc.effects.layer import Declaration, Field
+
 
 @wp.func
 def strain_rate(g: wp.mat33) -> wp.mat33:
@@ -54,3 +56,22 @@ def strain_rate_np(g):
 
 def second_invariant_np(e):
     return 0.5 * np.sum(e * e, axis=(-2, -1))
+
+
+# The stress form's arrays: tau (two vec3, read of the neighbours by the rates pass: a stress output that halos
+# copy), the viscous time-step limit, the velocity the gradient reads (the walls' mirror ghosts) and the
+# particle's viscosity (read of neighbours by the interface pairs).
+DECLARATION = Declaration(
+    name="viscosity",
+    active=lambda plan: plan.laminar,
+    reads_i=("pos", "vel", "uvisc", "phase", "yielded", "acc"),
+    reads_j=("pos", "uvisc", "phase", "yielded", "tau_a", "tau_b", "mu_eff"),
+    writes=("tau_a", "tau_b", "nu_dt", "mu_eff", "yield_next"),
+    fields=(
+        Field("tau_a", wp.vec3, halo=("post_stress",)),
+        Field("tau_b", wp.vec3, halo=("post_stress",)),
+        Field("nu_dt", float),
+        Field("uvisc", wp.vec3),
+        Field("mu_eff", float, halo=("post_stress",)),
+    ),
+)

@@ -32,6 +32,8 @@ import numpy as np
 import warp as wp
 from numpy.typing import ArrayLike
 
+from scourhpc.effects.layer import Declaration, Snapshot
+
 
 def dp_alpha_kappa(phi_deg: float, c: float) -> tuple[float, float]:
     """(alpha, kappa) of eq. 3.29 for friction angle phi (degrees) and cohesion c (Pa); alpha <= 0, kappa in Pa."""
@@ -106,3 +108,14 @@ def is_yielded_np(tau_y: ArrayLike, mu: ArrayLike, ii_d: ArrayLike) -> np.ndarra
     """Float64 reference of is_yielded, eq. 3.30."""
     ii = np.maximum(np.asarray(ii_d, np.float64), 0.0)
     return np.where(np.asarray(tau_y, np.float64) < 2.0 * np.asarray(mu, np.float64) * np.sqrt(ii), 1.0, 0.0)
+
+
+# The flags themselves are the particle's (effects/particles.py: the integrator reads them in every plan); with
+# the criterion they are decided in the stress pass and recorded.
+DECLARATION = Declaration(
+    name="yield_dp",
+    active=lambda plan: plan.yield_dp,
+    reads_j=("yielded",),
+    writes=("yield_next",),
+    snapshots=(Snapshot("yielded", "yielded", lambda a, dim: a > 0.5),),
+)

@@ -82,12 +82,6 @@ from scourhpc.scene import AXES, Scene, SceneError
 from scourhpc.solver import PassTimer, Solver, Unstable, _resume_meta, _schedule
 
 KNOWN_PASSES = {"stress", "rates"}  # the pipeline whose halo refresh points the exchange mode knows
-# stress-pass outputs that a later pass may read from neighbours (absent effects have 1-element placeholders)
-POST_STRESS_FIELDS = ("tau_a", "tau_b", "yielded", "conc", "mu_eff")  # mu_eff: interface pairs
-# what a step changes in the State before an evaluation or the shift reads it from neighbours: positions and
-# densities, velocities and pressures, the yield flags (stress pass), the predictor's accelerations (read by
-# the yield decision of the corrector's stress pass); phase, id and wall mirrors never change within a step
-REFRESH_FIELDS = ("pos", "vel", "yielded", "acc")
 DT_LIMITS = ("force", "sound", "viscous", "output time")
 SHIFT_DEPTH = 2  # the shifting pass: concentration, then its gradient, both over neighbours
 
@@ -425,20 +419,20 @@ class ParallelSolver(Migration, OverlapBand, Solver):
     def _after_stress(self) -> None:
         """Halo copies of what the stress pass wrote: the rates pass reads tau (and yield flags) of neighbours,
         and halo values computed here would miss the neighbours beyond the halo."""
-        st = self.state
-        fields = tuple(f for f in POST_STRESS_FIELDS
-                       if isinstance(getattr(st, f, None), wp.array) and getattr(st, f).shape[0] == st.capacity)
-        self._transfer(fields, self._send_sorted, self._scatter)
+        # stress-pass outputs that a later pass reads of neighbours, as the plan's effects declare them
+        self._transfer(self.model.fields.post_stress, self._send_sorted, self._scatter)
 
     def _refresh(self) -> None:
-        """Halo copies of what the step changed in the owners' state (REFRESH_FIELDS; the halo build sent the
-        rest)."""
+        """Halo copies of what the step changed in the owners' state (model.fields.refresh; the halo build sent
+        the rest)."""
         self._transfer(self._refresh_fields, self._send_sorted, self._scatter)
 
     @property
     def _refresh_fields(self) -> tuple[str, ...]:
-        """REFRESH_FIELDS, and the plugs' path lengths, which each evaluation relaxes (effects/plug_anchor.py)."""
-        return REFRESH_FIELDS + (("anchor",) if self.state.plugs else ())
+        """What a step changes before neighbours read it again, as the plan's effects declare it: positions and
+        densities, velocities and pressures, the yield flags, the predictor's accelerations (read by the
+        corrector's yield decision) and the plugs' path lengths (relaxed each evaluation)."""
+        return self.model.fields.refresh
 
     def rates(self) -> None:
         if self._stale:  # the corrector evaluation: halos must carry the owners' half-step state

@@ -1,0 +1,20 @@
+"""The registered effect declarations (effects/layer.py), in the order their fields, snapshots and terms are
+composed. Adding an effect: its module with its Declaration, and one line here."""
+
+from __future__ import annotations
+
+from scourhpc.effects import interface_traction, particles, plug_anchor, suspension, viscosity, yield_dp
+from scourhpc.effects.layer import Declaration, FieldSet
+
+DECLARATIONS: tuple[Declaration, ...] = (
+    particles.DECLARATION,
+    viscosity.DECLARATION,
+    yield_dp.DECLARATION,
+    interface_traction.DECLARATION,
+    suspension.DECLARATION,
+    plug_anchor.DECLARATION,
+)
+
+
+def field_set(plan) -> FieldSet:
+    return FieldSet(plan, DECLARATIONS)

@@ -1,0 +1,208 @@
+"""The rates pass: continuity (3.4) + delta-SPH (3.16) -> d rho/dt; pressure + viscous stress (3.5) or artificial
+viscosity, seepage (3.39), + gravity -> du/dt; with the interface traction, the other phase's pull on sediment.
+
+One kernel per plan (wp.static switches: an absent effect's code is not generated). The pair term reads i's
+values and the arrays from a context struct (`RateCtx`) and accumulates into `RateAcc`, through the one
+neighbour loop (kernels/loop.py).
+"""
+
+from typing import Any
+
+import warp as wp
+
+from scourhpc.effects.artificial_viscosity import artificial_pair
+from scourhpc.effects.continuity import continuity_pair
+from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho, hydrostatic_scale
+from scourhpc.effects.interface_traction import interface_traction
+from scourhpc.effects.interface_viscosity import interface_viscosity
+from scourhpc.effects.kernel import wendland_f, wendland_w
+from scourhpc.effects.pressure import pressure_pair
+from scourhpc.effects.seepage import seepage_pair
+from scourhpc.effects.viscosity import stress_pair, unpack
+from scourhpc.kernels.interactions import PhaseRow, Sim
+from scourhpc.kernels.loop import make_image, neighbour_loop
+from scourhpc.kernels.neighbours import Grid
+from scourhpc.plan import Plan
+
+
+@wp.struct
+class RateCtx:
+    """Particle i's values and what the rate pair reads of its neighbours."""
+
+    xi: wp.vec3
+    ui: wp.vec3
+    rho_i: float
+    p_i: float
+    ph_i: int
+    c_i: float
+    rho_h: float  # hydrostatic density slope of the Fourtakas correction (effects/delta_sph.py)
+    dcoef: float  # delta_d h c0 of i's phase (eq. 3.16)
+    tau_i: wp.mat33
+    mu_i: float  # i's viscosity for the Morris wall pairs (0: not a mobile phase)
+    k_i: float  # K of yielded sediment i (eq. 3.39), 0 otherwise
+    plug_i: float  # 1 for un-yielded sediment
+    starts: wp.array(dtype=wp.int32)
+    grid: Grid
+    sim: Sim
+    pos: wp.array(dtype=wp.vec4)
+    vel: wp.array(dtype=wp.vec4)
+    phase: wp.array(dtype=wp.int32)
+    jtab: wp.array(dtype=wp.vec4)
+    tau_a: wp.array(dtype=wp.vec3)
+    tau_b: wp.array(dtype=wp.vec3)
+    uvisc: wp.array(dtype=wp.vec3)
+    mu_eff: wp.array(dtype=float)
+    yielded: wp.array(dtype=float)
+
+
+@wp.struct
+class RateAcc:
+    acc: wp.vec3
+    drho: float
+    aif: wp.vec3  # the other phase's viscous pull (effects/interface_traction.py)
+
+
+def make_rates(plan: Plan, opts: dict) -> Any:
+    LAM = plan.laminar
+    AV = plan.artificial
+    DEL = plan.delta_sph
+    GRAV = plan.gravity
+    DHYD = plan.delta_hydrostatic
+    YIELD = plan.yield_dp
+    SEEP = plan.seepage
+    BACKP = plan.background_pressure
+    IFV = plan.interface_viscosity
+    MDBC = plan.mirror_boundary
+    ITR = plan.interface_traction
+    image = make_image(plan.periodic_x)
+
+    @wp.func
+    def rate_pair(j: int, c: RateCtx, a: RateAcc) -> RateAcc:
+        pj = c.pos[j]
+        xij = image(c.xi - wp.vec3(pj[0], pj[1], pj[2]), c.grid)
+        r2 = wp.dot(xij, xij)
+        if r2 < c.sim.support2 and r2 > 0.0:
+            vj = c.vel[j]
+            rho_j = pj[3]
+            uij = c.ui - wp.vec3(vj[0], vj[1], vj[2])
+            ph_j = c.phase[j]
+            jt = c.jtab[ph_j]
+            m_j = jt[0]
+            f = wendland_f(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad, c.sim.inv_h2)
+            gw = f * xij
+            vol_j = m_j / rho_j
+            rigid = float(0.0)
+            if wp.static(YIELD):  # two plugs: their relative motion is no strain (section 3.4.3; see rates)
+                if c.plug_i > 0.0:  # only a plug reads its neighbour's flag
+                    rigid = c.plug_i * jt[2] * (1.0 - c.yielded[j])
+            a.drho += (1.0 - rigid) * continuity_pair(c.rho_i, vol_j, uij, gw)  # eq. 3.4
+            if wp.static(DEL):
+                if ph_j == c.ph_i:  # per phase, section 3.3.2
+                    dh = float(0.0)
+                    if wp.static(DHYD):
+                        dh = hydrostatic_drho(c.rho_h, c.c_i, c.sim.gravity, xij)
+                    a.drho += delta_pair(c.dcoef, vol_j, c.rho_i, rho_j, dh, f, r2, c.sim.eta2_delta)
+            p_j = vj[3]
+            if wp.static(BACKP):  # sigma = -(p + p_b) I + tau in eq. 3.5 (effects/pressure.py)
+                p_j += c.sim.p_back
+            a.acc += pressure_pair(m_j, c.p_i, p_j, c.rho_i, rho_j, gw)  # eq. 3.5, -p part
+            if wp.static(LAM):
+                # fluid-wall pair: Morris et al. (1997) viscous term against the wall's mirror-ghost velocity.
+                # The stress form with the walls' own tau extends tau evenly across the wall, which cancels the
+                # stress divergence at the first fluid layer (measured: 80 % slip in poiseuille_bingham2d);
+                # with this pair term the channel profile is within 3.2 % (Newtonian) of the analytic one.
+                mu_m = float(-1.0)  # the pair's Morris viscosity; < 0: the stress form of eq. 3.5
+                cross = int(0)
+                if jt[3] > 0.5 and c.mu_i > 0.0:
+                    mu_m = c.mu_i
+                if wp.static(IFV):  # a pair of two mobile phases: the interface-viscosity effect's harmonic mean
+                    if ph_j != c.ph_i and jt[3] < 0.5:
+                        mu_m = interface_viscosity(c.mu_i, c.mu_eff[j])
+                        cross = 1
+                if mu_m >= 0.0:
+                    da = (m_j * 2.0 * mu_m / (c.rho_i * rho_j) * wp.dot(xij, gw) / (r2 + c.sim.eta2_av)) * (
+                        c.ui - c.uvisc[j])
+                    a.acc += da
+                    if wp.static(ITR):  # the other phase's pull, for the traction (effects/interface_traction.py)
+                        if cross == 1:
+                            a.aif += da
+                else:
+                    a.acc += stress_pair(m_j, c.tau_i, unpack(c.tau_a[j], c.tau_b[j]), c.rho_i, rho_j, gw)  # 3.5, tau
+            if wp.static(AV):
+                a.acc += artificial_pair(c.sim.alpha, c.sim.h, m_j, c.c_i, jt[1], c.rho_i, rho_j, uij, xij, r2,
+                                         c.sim.eta2_av, gw)
+            if wp.static(SEEP):  # eq. 3.39, k_i = K of yielded sediment i (0 otherwise)
+                w = wendland_w(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad)
+                a.acc += seepage_pair(m_j, c.rho_i, rho_j, c.k_i, uij, xij, r2, c.sim.h * c.sim.h, w)
+        return a
+
+    loop = neighbour_loop(rate_pair, RateCtx, RateAcc, plan.periodic_x)
+
+    @wp.kernel(module="unique", module_options=opts)
+    def rates(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
+              starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
+              jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3), tau_b: wp.array(dtype=wp.vec3),
+              yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
+              acc: wp.array(dtype=wp.vec3), drho: wp.array(dtype=float), tau_if: wp.array(dtype=float)):
+        i = wp.tid()
+        c = RateCtx()
+        p4 = pos[i]
+        c.xi = wp.vec3(p4[0], p4[1], p4[2])
+        rho_i = p4[3]
+        c.rho_i = rho_i
+        v4 = vel[i]
+        c.ui = wp.vec3(v4[0], v4[1], v4[2])
+        p_i = v4[3]
+        if wp.static(BACKP):
+            p_i += sim.p_back
+        c.p_i = p_i
+        ph_i = phase[i]
+        c.ph_i = ph_i
+        row = rows[ph_i]
+        c.c_i = row.c0
+        c.dcoef = sim.delta_h * row.c0 * row.delta
+        c.mu_i = float(0.0)
+        if wp.static(LAM):
+            c.mu_i = mu_eff[i] * row.mobile
+        c.k_i = float(0.0)
+        if wp.static(SEEP):
+            c.k_i = row.darcy * row.sed * yielded[i]
+        # Un-yielded sediment does not deform (section 3.4.3): in the paper plugs never move, so a pair of plugs adds
+        # nothing to the continuity equation. Here plugs are carried at their neighbours' mean velocity
+        # (plug_velocity), a field that is not rigid; its divergence compressed the resting part of a collapsing
+        # column by 0.1 % (up to 3.9 x lithostatic at dx = 0.0025), which only the delta-SPH diffusion relaxed,
+        # more slowly the finer the resolution (BENCHMARKS.md). So plug-plug pairs are left out of eq. 3.4.
+        c.plug_i = float(0.0)
+        if wp.static(YIELD):
+            c.plug_i = row.sed * (1.0 - yielded[i])
+        # hydrostatic density slope of the Fourtakas correction at this particle's density (effects/delta_sph.py)
+        c.rho_h = row.rho0
+        if wp.static(DHYD):
+            c.rho_h = hydrostatic_scale(rho_i, row.rho0, row.gamma)
+        c.tau_i = wp.mat33()
+        if wp.static(LAM):
+            c.tau_i = unpack(tau_a[i], tau_b[i])
+        c.starts = starts
+        c.grid = grid
+        c.sim = sim
+        c.pos = pos
+        c.vel = vel
+        c.phase = phase
+        c.jtab = jtab
+        c.tau_a = tau_a
+        c.tau_b = tau_b
+        c.uvisc = uvisc
+        c.mu_eff = mu_eff
+        c.yielded = yielded
+        a = loop(c, RateAcc())
+        if wp.static(GRAV):
+            a.acc += sim.gravity
+        acc[i] = a.acc
+        if wp.static(ITR):
+            tau_if[i] = row.sed * interface_traction(rho_i, a.aif, row.mass / rho_i, sim.face)
+        d = a.drho
+        if wp.static(MDBC):  # mirror-pressure walls take their density from the fluid, not from continuity
+            d *= row.mobile
+        drho[i] = d
+
+    return rates

@@ -14,8 +14,8 @@ from scourhpc.effects.particles import DECLARATION as PARTICLE
 from scourhpc.effects.plug_anchor import FLOATING
 from scourhpc.effects.registry import field_set
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.passes import fast_math_for, make_passes
 from scourhpc.kernels.neighbours import Grid, gather
+from scourhpc.kernels.passes import fast_math_for, make_passes
 from scourhpc.phases import PhaseTable, build_table
 from scourhpc.plan import resolve
 from scourhpc.scene import Scene

@@ -111,7 +111,7 @@ class Solver:
         self.collective_checks = False  # the MPI solver runs the per-step checks after its reductions
         self._fault = _parse_fault(os.environ.get("SCOURHPC_FAULT", ""))
         # the yield flags are decided in the corrector's evaluation (it reads the predictor's accelerations,
-        # in the same particle order); the predictor's evaluation keeps them (kernels/interactions.py)
+        # in the same particle order); the predictor's evaluation keeps them (kernels/stress.py)
         self._decide_yield = False
         self.shifter = None
         if self.model.plan.shifting:

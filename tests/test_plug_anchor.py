@@ -2,10 +2,10 @@
 wall; a block cut off by yielded sediment floats and is carried by the mean of everything around it."""
 
 import numpy as np
-import warp as wp
 
 from scourhpc.build import Particles
 from scourhpc.effects.plug_anchor import FLOATING, anchor_sweep_np
+from scourhpc.kernels.passes import launch
 from scourhpc.scene import validate
 from scourhpc.solver import Solver
 
@@ -43,8 +43,7 @@ def _bed(u_top: float = 0.0) -> tuple[Solver, dict]:
 def _sweeps(s: Solver, k: int) -> np.ndarray:
     m, st = s.model, s.state
     for _ in range(k):
-        wp.launch(m.passes.plug_anchor, st.n, inputs=[st.pos, st.phase, s.cells.starts, m.grid, m.sim, m.rows,
-                                                      st.yielded, st.anchor], outputs=[st.anchor_next], device="cpu")
+        launch(m.passes.plug_anchor, st.n, st, m, s.cells, device="cpu")
         st.anchor, st.anchor_next = st.anchor_next, st.anchor
     return st.anchor.numpy()[: st.n].astype(np.float64)
 
@@ -99,8 +98,7 @@ def test_anchored_plugs_rest_under_a_sliding_layer_and_a_floating_block_is_carri
     s, b = _bed(u_top=u)
     m, st = s.model, s.state
     _sweeps(s, int(1.2 * m.sim.anchor_reach / DX))
-    wp.launch(m.passes.plug_velocity, st.n, inputs=[st.pos, st.vel, st.phase, s.cells.starts, m.grid, m.sim, m.rows,
-                                                    st.yielded, st.anchor], outputs=[st.uvisc], device="cpu")
+    launch(m.passes.plug_velocity, st.n, st, m, s.cells, device="cpu")
     uv = st.uvisc.numpy()[: st.n, :2].astype(np.float64)
     below = b["plug"] & (b["x"][:, 1] < BAND[0]) & (b["x"][:, 1] > BAND[0] - 1.5 * DX)  # the row under the band
     assert below.any() and np.abs(uv[below]).max() < 1e-7  # anchored: the sliding row does not drag it
@@ -121,7 +119,6 @@ def test_an_anchored_plug_is_at_rest_whatever_velocity_it_carried():
     seeded = b["plug"] & (b["x"][:, 1] < BAND[0])  # the anchored part of the bed
     v[: b["n"]][seeded, :2] = rng.normal(0.0, 0.01, (int(seeded.sum()), 2)) + [0.0, 0.005]  # creeping upward
     st.vel.assign(v)
-    wp.launch(m.passes.plug_velocity, st.n, inputs=[st.pos, st.vel, st.phase, s.cells.starts, m.grid, m.sim, m.rows,
-                                                    st.yielded, st.anchor], outputs=[st.uvisc], device="cpu")
+    launch(m.passes.plug_velocity, st.n, st, m, s.cells, device="cpu")
     uv = st.uvisc.numpy()[: st.n, :2].astype(np.float64)
     assert seeded.sum() > 20 and np.all(uv[seeded] == 0.0)

@@ -1,4 +1,4 @@
-"""Un-yielded sediment moves as a rigid plug (kernels/interactions.py plug_velocity, section 3.4.3): a plug keeps
+"""Un-yielded sediment moves as a rigid plug (kernels/plugs.py plug_velocity, section 3.4.3): a plug keeps
 the velocity of its surroundings (du/dt = 0 and no strain: nothing yields, nothing changes)."""
 
 import numpy as np

@@ -23,7 +23,7 @@ def _bingham(y, G=200.0, mu=1.0, tau0=0.6, H=0.01):
 @pytest.mark.slow
 def test_poiseuille_bingham_profile(tmp_path):
     """Coarse CI resolution H/6, t = 0.3 s (issue 3: within 3 % L2 of Bingham). Measured on the dev VM with the
-    linear-fit mirror ghosts of the walls (kernels/interactions.py wall_ghosts): L2 = 2.3 %, plug 1.026 u_p at
+    linear-fit mirror ghosts of the walls (kernels/walls.py wall_ghosts): L2 = 2.3 %, plug 1.026 u_p at
     0.3 s; steady (0.5-1.2 s) 2.5-2.6 %, plug 1.028 u_p (the Shepard ghosts gave 5.2 %, plug 0.97). Most of what is
     left is the model, not the discretisation: eq. 3.35 with m = 30 s (exp(-m sqrt(II_D)), i.e. Papanastasiou
     m = 15 s per shear rate) has an exact steady profile 2.3 % (L2) from Bingham, plug 4 % faster."""
@@ -100,7 +100,7 @@ def test_erodible_dambreak_short_run(tmp_path):
 
 def test_water_scene_has_no_sediment_code():
     from scourhpc.cli import summary
-    from scourhpc.kernels.interactions import make_passes
+    from scourhpc.kernels.passes import make_passes
     from scourhpc.plan import resolve
 
     scene = load_scene("dambreak2d")
@@ -125,7 +125,7 @@ def test_kernels_compile_without_adjoint_code():
     from warp._src.context import ModuleBuilder
 
     from scourhpc.kernels import integrate, neighbours, reduce, sampling
-    from scourhpc.kernels.interactions import make_passes
+    from scourhpc.kernels.passes import make_passes
     from scourhpc.kernels.shifting_pass import make_shift_kernels
     from scourhpc.parallel import kernels as pk
     from scourhpc.plan import resolve
@@ -157,7 +157,7 @@ def test_resume_keeps_the_yielded_flags(tmp_path):
 
 def test_mirror_pressure_walls_are_compiled_only_when_asked():
     """physics.boundary = "mdbc" adds the mirror pressure to the wall-ghost pass; a DBC scene carries none of it."""
-    from scourhpc.kernels.interactions import make_passes
+    from scourhpc.kernels.passes import make_passes
     from scourhpc.plan import resolve
 
     dbc = make_passes(resolve(load_scene("dambreak2d"))[0])

@@ -8,7 +8,7 @@ pressure was 3-15 x lithostatic (15 kPa under a 4 cm deposit) and the sand rode 
 reach of its friction, so the deposit never came to rest (BENCHMARKS.md, "Does the deposit come to rest?").
 
 What. Each wall particle takes the fluid pressure at its mirror point across the wall (the same mirror points as
-the no-slip ghost velocity, kernels/interactions.py wall_ghosts), extrapolated back to the particle:
+the no-slip ghost velocity, kernels/walls.py wall_ghosts), extrapolated back to the particle:
 p_w = p~(x_m) + grad p~ . (x_w - x_m), from the weighted least-squares linear fit (Wendland weights) of the
 mobile particles' pressure around x_m. The fit is clamped, as the ghost velocity is, into the range of the
 pressures it is fitted to widened by the hydrostatic head rho g . (x_w - x_m), so a thin film cannot extrapolate

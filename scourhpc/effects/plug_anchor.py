@@ -1,7 +1,7 @@
 """Anchored plugs: un-yielded sediment joined to a wall through un-yielded sediment does not move (section 3.4.3).
 
 Why (a departure in how plugs move, not in the criterion). The paper sets du/dt = 0 for un-yielded sediment;
-here a plug moves at the Shepard mean of the sediment and walls around it (kernels/interactions.py
+here a plug moves at the Shepard mean of the sediment and walls around it (kernels/plugs.py
 plug_velocity), so that a block riding on a yielded band slides with it (sediment_collapse2d). That mean is a
 diffusion: the velocity of a yielded surface layer spreads down through every plug to the floor, and the whole
 un-yielded bed of erodible_dambreak2d sheared at a few mm/s (5 mm/s ten rows down at dx = 0.02, BENCHMARKS.md,

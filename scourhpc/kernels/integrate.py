@@ -9,7 +9,7 @@ the grid origin, so a flume 30 m from the origin keeps its sub-micron steps. Den
 rho ~ 1000 kg/m^3 drops increments below 3e-5 kg/m^3, which the viscous time steps of sediment flows produce.
 Walls (mobile = 0) keep their prescribed velocity and position; their density is floored at rho0 (DBC).
 Unyielded sediment (yielded = 0 in a sediment row) does not deform (section 3.4.3: du/dt = 0): it moves as a
-rigid plug at the velocity the plug pass gives it (kernels/interactions.py plug_velocity) — the same mobility
+rigid plug at the velocity the plug pass gives it (kernels/plugs.py plug_velocity) — the same mobility
 factor, from the table and the flag.
 The step dt is read from a one-element device array (set by the host, or by reduce.select_dt in the steps that
 run without a host read), so a captured CUDA graph of steps replays with each step's own dt.
@@ -54,7 +54,7 @@ def mobility(row: PhaseRow, yielded: float) -> float:
 @wp.func
 def velocity(u0: wp.vec3, du: wp.vec3, row: PhaseRow, mob: float, u_plug: wp.vec3) -> wp.vec3:
     """Walls keep their prescribed velocity; unyielded sediment moves as a rigid plug with the sediment around
-    it (section 3.4.3, kernels/interactions.py plug_velocity); everything else integrates."""
+    it (section 3.4.3, kernels/plugs.py plug_velocity); everything else integrates."""
     return mob * (u0 + du) + (1.0 - row.mobile) * u0 + (row.mobile - mob) * u_plug
 
 

@@ -1,16 +1,84 @@
 """Recorder sampling on the device: SPH sums at arbitrary points (gauges, probes, profiles) and the surge
-front. Points are relative to the grid origin, like the working positions."""
-
-from __future__ import annotations
+front. Points are relative to the grid origin, like the working positions. Not specialised per plan: the loop
+visits cells one by one (x wrapped, which is the identity off a periodic x) and every row of the box."""
 
 import warp as wp
 
 from scourhpc.effects.kernel import wendland_w
 from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.neighbours import Grid, cell_range, scan_hi, scan_lo
+from scourhpc.kernels.loop import neighbour_loop
+from scourhpc.kernels.neighbours import Grid
 
 wp.set_module_options(FORWARD_ONLY)
+
+
+@wp.struct
+class PointCtx:
+    xi: wp.vec3
+    i: int  # the particle at xi (-1 for a point)
+    kind: int
+    starts: wp.array(dtype=wp.int32)
+    grid: Grid
+    sim: Sim
+    pos: wp.array(dtype=wp.vec4)
+    vel: wp.array(dtype=wp.vec4)
+    phase: wp.array(dtype=wp.int32)
+    rows: wp.array(dtype=PhaseRow)
+
+
+@wp.func
+def point_pair(j: int, c: PointCtx, s: wp.vec4) -> wp.vec4:
+    pj = c.pos[j]
+    d = c.xi - wp.vec3(pj[0], pj[1], pj[2])
+    if c.grid.period_x > 0.0:
+        d = wp.vec3(d[0] - c.grid.period_x * wp.round(d[0] / c.grid.period_x), d[1], d[2])
+    r2 = wp.dot(d, d)
+    if r2 < c.sim.support2:
+        row = c.rows[c.phase[j]]
+        vw = row.mass / pj[3] * wendland_w(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad)
+        if row.kind == 0:
+            s[0] += vw
+        if row.kind == 1:
+            s[1] += vw
+        if row.kind == 2:
+            s[2] += vw
+        else:
+            s[3] += c.vel[j][3] * vw
+    return s
+
+
+@wp.func
+def count_pair(j: int, c: PointCtx, count: int) -> int:
+    """Neighbours of kind c.kind within 2h (distances without the periodic image, as the front has always
+    counted them)."""
+    if j != c.i and c.rows[c.phase[j]].kind == c.kind:
+        pj = c.pos[j]
+        d = c.xi - wp.vec3(pj[0], pj[1], pj[2])
+        if wp.dot(d, d) < c.sim.support2:
+            count += 1
+    return count
+
+
+point_loop = neighbour_loop(point_pair, PointCtx, wp.vec4, periodic=True, row_gap=False)
+count_loop = neighbour_loop(count_pair, PointCtx, int, periodic=True, row_gap=False)
+
+
+@wp.func
+def point_context(x: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
+                  phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+                  rows: wp.array(dtype=PhaseRow)) -> PointCtx:
+    c = PointCtx()
+    c.xi = x
+    c.i = -1
+    c.starts = starts
+    c.grid = grid
+    c.sim = sim
+    c.pos = pos
+    c.vel = vel
+    c.phase = phase
+    c.rows = rows
+    return c
 
 
 @wp.func
@@ -18,31 +86,7 @@ def point_sums(x: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.
                phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
                rows: wp.array(dtype=PhaseRow)) -> wp.vec4:
     """(sum_liquid V_j W, sum_sediment V_j W, sum_wall V_j W, sum_fluid p_j V_j W) at point x."""
-    lo = scan_lo(x, grid)
-    hi = scan_hi(x, grid)
-    s = wp.vec4()
-    for cz in range(lo[2], hi[2] + 1):
-        for cy in range(lo[1], hi[1] + 1):
-            for cx in range(lo[0], hi[0] + 1):
-                rr = cell_range(starts, cx, cy, cz, grid)
-                for j in range(rr[0], rr[1]):
-                    pj = pos[j]
-                    d = x - wp.vec3(pj[0], pj[1], pj[2])
-                    if grid.period_x > 0.0:
-                        d = wp.vec3(d[0] - grid.period_x * wp.round(d[0] / grid.period_x), d[1], d[2])
-                    r2 = wp.dot(d, d)
-                    if r2 < sim.support2:
-                        row = rows[phase[j]]
-                        vw = row.mass / pj[3] * wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
-                        if row.kind == 0:
-                            s[0] += vw
-                        if row.kind == 1:
-                            s[1] += vw
-                        if row.kind == 2:
-                            s[2] += vw
-                        else:
-                            s[3] += vel[j][3] * vw
-    return s
+    return point_loop(point_context(x, pos, vel, phase, starts, grid, sim, rows), wp.vec4())
 
 
 @wp.kernel
@@ -64,19 +108,9 @@ def front_position(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32)
     if rows[phase[i]].kind != kind:
         return
     p = pos[i]
-    x = wp.vec3(p[0], p[1], p[2])
-    lo = scan_lo(x, grid)
-    hi = scan_hi(x, grid)
-    count = int(0)
-    for cz in range(lo[2], hi[2] + 1):
-        for cy in range(lo[1], hi[1] + 1):
-            for cx in range(lo[0], hi[0] + 1):
-                rr = cell_range(starts, cx, cy, cz, grid)
-                for j in range(rr[0], rr[1]):
-                    if j != i and rows[phase[j]].kind == kind:
-                        pj = pos[j]
-                        d = x - wp.vec3(pj[0], pj[1], pj[2])
-                        if wp.dot(d, d) < sim.support2:
-                            count += 1
+    c = point_context(wp.vec3(p[0], p[1], p[2]), pos, pos, phase, starts, grid, sim, rows)
+    c.i = i
+    c.kind = kind
+    count = count_loop(c, int(0))
     if count >= min_neighbours:
         wp.atomic_max(out, 0, p[0])

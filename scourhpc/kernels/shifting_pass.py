@@ -35,12 +35,32 @@ from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, shift_coef, shift_vector
 from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo, wrap_x
+from scourhpc.kernels.loop import make_image, neighbour_loop
+from scourhpc.kernels.neighbours import Grid, wrap_x
 from scourhpc.kernels.reduce import REDUCE_THREADS
 
 if TYPE_CHECKING:
     from scourhpc.kernels.neighbours import CellList
     from scourhpc.model import Model, State
+
+
+@wp.struct
+class ShiftCtx:
+    xi: wp.vec3
+    starts: wp.array(dtype=wp.int32)
+    grid: Grid
+    sim: Sim
+    pos: wp.array(dtype=wp.vec4)
+    phase: wp.array(dtype=wp.int32)
+    jtab: wp.array(dtype=wp.vec4)
+    grad_c: wp.array(dtype=wp.vec3)  # pass 2: pass 1's grad C and free-surface flags
+    fs: wp.array(dtype=float)
+
+
+@wp.struct
+class ShiftAcc:
+    gc: wp.vec3  # pass 1: grad C (eq. 3.18); pass 2: the kernel-averaged normal
+    dv: float  # pass 1: div r; pass 2: the band flag (a free-surface neighbour)
 
 
 @dataclass(frozen=True)
@@ -59,24 +79,47 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
     PER = periodic
     FS_THR = fsurf.free_surface_threshold(3 if dim3 else 2)
 
-    @wp.func
-    def image(xij: wp.vec3, grid: Grid) -> wp.vec3:
-        if wp.static(PER):
-            return wp.vec3(xij[0] - grid.period_x * wp.round(xij[0] / grid.period_x), xij[1], xij[2])
-        return xij
+    image = make_image(PER)
 
     @wp.func
-    def conc_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
-                  jtab: wp.array(dtype=wp.vec4), sim: Sim, grid: Grid, gc: wp.vec3, dv: float):
-        pj = pos[j]
-        xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
+    def conc_pair(j: int, c: ShiftCtx, a: ShiftAcc) -> ShiftAcc:
+        pj = c.pos[j]
+        xij = image(c.xi - wp.vec3(pj[0], pj[1], pj[2]), c.grid)
         r2 = wp.dot(xij, xij)
-        if r2 < sim.support2:
-            vol_j = jtab[phase[j]][0] / pj[3]  # V_j = m_j / rho_j
-            f = wendland_f(wp.sqrt(r2) * sim.inv_h, sim.ad, sim.inv_h2)
-            gc += grad_c_pair(vol_j, f, xij)  # eq. 3.18 (x_ii = 0: no self term)
-            dv += fsurf.div_r_pair(vol_j, f, r2)
-        return gc, dv
+        if r2 < c.sim.support2:
+            vol_j = c.jtab[c.phase[j]][0] / pj[3]  # V_j = m_j / rho_j
+            f = wendland_f(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad, c.sim.inv_h2)
+            a.gc += grad_c_pair(vol_j, f, xij)  # eq. 3.18 (x_ii = 0: no self term)
+            a.dv += fsurf.div_r_pair(vol_j, f, r2)
+        return a
+
+    @wp.func
+    def band_pair(j: int, c: ShiftCtx, a: ShiftAcc) -> ShiftAcc:
+        pj = c.pos[j]
+        xij = image(c.xi - wp.vec3(pj[0], pj[1], pj[2]), c.grid)
+        r2 = wp.dot(xij, xij)
+        jt = c.jtab[c.phase[j]]
+        if r2 < c.sim.support2 and jt[3] < 0.5:  # non-wall neighbours, i itself included
+            a.dv = wp.max(a.dv, c.fs[j])  # the band flag
+            w = wendland_w(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad)
+            a.gc += fsurf.normal_pair(jt[0] / pj[3], w, c.grad_c[j])  # n of eq. 3.18
+        return a
+
+    conc_loop = neighbour_loop(conc_pair, ShiftCtx, ShiftAcc, PER)
+    band_loop = neighbour_loop(band_pair, ShiftCtx, ShiftAcc, PER)
+
+    @wp.func
+    def context(xi: wp.vec3, starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, pos: wp.array(dtype=wp.vec4),
+                phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4)) -> ShiftCtx:
+        c = ShiftCtx()
+        c.xi = xi
+        c.starts = starts
+        c.grid = grid
+        c.sim = sim
+        c.pos = pos
+        c.phase = phase
+        c.jtab = jtab
+        return c
 
     @wp.kernel(module="unique", module_options=_OPTS)
     def concentration(pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
@@ -89,39 +132,9 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
             fs[i] = 0.0
             return
         p4 = pos[i]
-        xi = wp.vec3(p4[0], p4[1], p4[2])
-        lo = scan_lo(xi, grid)
-        hi = scan_hi(xi, grid)
-        gc = wp.vec3()
-        dv = float(0.0)
-        for cz in range(lo[2], hi[2] + 1):
-            for cy in range(lo[1], hi[1] + 1):
-                if row_gap2(xi, cy, cz, grid) < sim.support2:
-                    if wp.static(PER):
-                        for cx in range(lo[0], hi[0] + 1):
-                            rr = cell_range(starts, cx, cy, cz, grid)
-                            for j in range(rr[0], rr[1]):
-                                gc, dv = conc_pair(j, xi, pos, phase, jtab, sim, grid, gc, dv)
-                    else:
-                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
-                        for j in range(rr[0], rr[1]):
-                            gc, dv = conc_pair(j, xi, pos, phase, jtab, sim, grid, gc, dv)
-        grad_c[i] = gc
-        fs[i] = fsurf.is_free_surface(dv, wp.static(FS_THR))
-
-    @wp.func
-    def band_pair(j: int, xi: wp.vec3, pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
-                  jtab: wp.array(dtype=wp.vec4), grad_c: wp.array(dtype=wp.vec3), fs: wp.array(dtype=float),
-                  sim: Sim, grid: Grid, band: float, g_avg: wp.vec3):
-        pj = pos[j]
-        xij = image(xi - wp.vec3(pj[0], pj[1], pj[2]), grid)
-        r2 = wp.dot(xij, xij)
-        jt = jtab[phase[j]]
-        if r2 < sim.support2 and jt[3] < 0.5:  # non-wall neighbours, i itself included
-            band = wp.max(band, fs[j])
-            w = wendland_w(wp.sqrt(r2) * sim.inv_h, sim.ad)
-            g_avg += fsurf.normal_pair(jt[0] / pj[3], w, grad_c[j])  # n of eq. 3.18
-        return band, g_avg
+        a = conc_loop(context(wp.vec3(p4[0], p4[1], p4[2]), starts, grid, sim, pos, phase, jtab), ShiftAcc())
+        grad_c[i] = a.gc
+        fs[i] = fsurf.is_free_surface(a.dv, wp.static(FS_THR))
 
     @wp.kernel(module="unique", module_options=_OPTS)
     def shift(pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32),
@@ -136,23 +149,12 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
             dr_out[i] = wp.vec3()
             return
         p4 = pos[i]
-        xi = wp.vec3(p4[0], p4[1], p4[2])
-        lo = scan_lo(xi, grid)
-        hi = scan_hi(xi, grid)
-        band = float(0.0)
-        g_avg = wp.vec3()
-        for cz in range(lo[2], hi[2] + 1):
-            for cy in range(lo[1], hi[1] + 1):
-                if row_gap2(xi, cy, cz, grid) < sim.support2:
-                    if wp.static(PER):
-                        for cx in range(lo[0], hi[0] + 1):
-                            rr = cell_range(starts, cx, cy, cz, grid)
-                            for j in range(rr[0], rr[1]):
-                                band, g_avg = band_pair(j, xi, pos, phase, jtab, grad_c, fs, sim, grid, band, g_avg)
-                    else:
-                        rr = run_range(starts, lo[0], hi[0], cy, cz, grid)
-                        for j in range(rr[0], rr[1]):
-                            band, g_avg = band_pair(j, xi, pos, phase, jtab, grad_c, fs, sim, grid, band, g_avg)
+        c = context(wp.vec3(p4[0], p4[1], p4[2]), starts, grid, sim, pos, phase, jtab)
+        c.grad_c = grad_c
+        c.fs = fs
+        s = band_loop(c, ShiftAcc())  # (band flag, kernel-averaged normal)
+        band = s.dv
+        g_avg = s.gc
         surf = fs[i]
         if kind != 0:  # section 3.3.3: the free-surface treatment is for the liquid phase only
             band = 0.0

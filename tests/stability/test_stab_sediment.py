@@ -512,7 +512,7 @@ def test_fault_between_checks(case, tmp_path):
 def test_stiff_cohesive_bed_stays_put(tmp_path):
     """erodible_dambreak2d with cohesion 1e5 Pa (a stiff clay, 1000x the paper's) at dx = 0.04 m for 0.015 s:
     the plugs' apparent viscosity (tau_y m ~ 1.2e6 Pa s) acts on their moving neighbours through eq. 3.5, so the
-    viscous limit must count them (kernels/interactions.py stress). Measured on the dev VM: 7 075 steps, 30 s,
+    viscous limit must count them (kernels/stress.py). Measured on the dev VM: 7 075 steps, 30 s,
     the bed at <= 1.0 mm/s. Without the rule the monitor stops the run as unstable (with checks only at the
     outputs it ends after 150 steps with the bed thrown about at 0.26 m/s; at dx = 0.02 it went non-finite at
     7.3 ms). Bound: the sediment stays under 1 cm/s and the common checks hold."""

@@ -12,7 +12,7 @@ import os
 import numpy as np
 import warp as wp
 
-from scourhpc.kernels import interactions
+from scourhpc.kernels import passes
 from scourhpc.scene import load_scene
 from scourhpc.solver import Solver
 
@@ -34,7 +34,7 @@ def main() -> None:
     a = ap.parse_args()
     wp.config.quiet = True
     exact, fast = run(a.dx, a.steps, False), run(a.dx, a.steps, True)
-    assert interactions.make_passes.cache_info().currsize >= 2
+    assert passes.make_passes.cache_info().currsize >= 2
     moving = np.linalg.norm(exact["velocity"], axis=1) > 1e-3
     r = {"dx": a.dx, "steps": a.steps, "time_exact": exact["time"], "time_fast": fast["time"],
          "max_position_diff_m": float(np.abs(exact["position"] - fast["position"]).max()),

@@ -20,6 +20,7 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).parent))
 from poiseuille import H, bingham, scene_for  # noqa: E402
 
+from scourhpc.kernels.passes import launch  # noqa: E402
 from scourhpc.solver import Solver  # noqa: E402
 
 
@@ -38,9 +39,8 @@ def main() -> None:
 
     def rates(vel, tau_a, tau_b, mu):
         acc, drho = wp.zeros_like(st.acc), wp.zeros_like(st.drho)
-        wp.launch(m.passes.rates, st.n, inputs=[st.pos, vel, st.phase, c.starts, m.grid, m.sim, m.rows, m.jtab, tau_a,
-                                               tau_b, st.yielded, st.uvisc, mu], outputs=[acc, drho, st.tau_if],
-                  device="cpu")
+        launch(m.passes.rates, st.n, st, m, c, device="cpu", vel=vel, tau_a=tau_a, tau_b=tau_b, mu_eff=mu, acc=acc,
+               drho=drho)
         return acc.numpy()[: st.n, :2].astype(np.float64) - g
 
     s.neighbours()

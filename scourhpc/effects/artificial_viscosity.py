@@ -4,8 +4,12 @@ Pi_ij = -alpha cbar_ij mu_ij / rhobar_ij, mu_ij = h u_ij . x_ij / (r_ij^2 + 0.01
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
+
+from scourhpc.effects.layer import Declaration
 
 
 @wp.func
@@ -24,3 +28,17 @@ def artificial_np(alpha, h, m_j, c_i, c_j, rho_i, rho_j, u_ij, x_ij, grad_w):
     mu = h * ux / (np.sum(x_ij**2, axis=1) + 0.01 * h * h)
     pi = np.where(ux < 0, -alpha * 0.5 * (c_i + c_j) * mu / (0.5 * (rho_i + rho_j)), 0.0)
     return np.sum(-(m_j * pi)[:, None] * grad_w, axis=0)
+
+
+def rate_pair(plan) -> Any:
+    @wp.func
+    def artificial_term(j: int, c: Any, p: Any, a: Any):
+        a.acc += artificial_pair(c.sim.alpha, c.sim.h, p.m_j, c.c_i, p.jt[1], c.rho_i, p.rho_j, p.uij, p.xij, p.r2,
+                                 c.sim.eta2_av, p.gw)
+        return a
+
+    return artificial_term
+
+
+DECLARATION = Declaration(name="artificial_viscosity", active=lambda plan: plan.artificial, reads_i=("pos", "vel"),
+                          reads_j=("pos", "vel", "phase"), writes=("acc",), rate_pair=rate_pair)

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
+
+from scourhpc.effects.layer import Declaration
 
 
 @wp.func
@@ -13,3 +17,16 @@ def continuity_pair(rho_i: float, vol_j: float, u_ij: wp.vec3, grad_w: wp.vec3) 
 
 def continuity_np(rho_i, vol_j, u_ij, grad_w):
     return rho_i * np.sum(vol_j * np.sum(u_ij * grad_w, axis=-1))
+
+
+def rate_pair(plan) -> Any:
+    @wp.func
+    def continuity_term(j: int, c: Any, p: Any, a: Any):
+        a.drho += (1.0 - p.rigid) * continuity_pair(c.rho_i, p.vol_j, p.uij, p.gw)  # eq. 3.4
+        return a
+
+    return continuity_term
+
+
+DECLARATION = Declaration(name="continuity", reads_i=("pos", "vel"), reads_j=("pos", "vel", "phase"),
+                          writes=("drho",), rate_pair=rate_pair)

@@ -19,8 +19,12 @@ the momentum balance wants, which kept the bed pressure of hydrostatic2d ~0.9 % 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
+
+from scourhpc.effects.layer import Declaration
 
 
 @wp.func
@@ -45,3 +49,22 @@ def hydrostatic_drho(rho_h: float, c0: float, gravity: wp.vec3, xij: wp.vec3) ->
 def delta_np(coef, vol_j, rho_i, rho_j, xij, grad_w, h, drho_h=0.0):
     psi = 2.0 * (rho_j - rho_i - drho_h)[:, None] * (-xij) / (np.sum(xij**2, axis=1) + 0.1 * h * h)[:, None]
     return coef * np.sum(vol_j * np.sum(psi * grad_w, axis=1))
+
+
+def rate_pair(plan) -> Any:
+    DHYD = plan.delta_hydrostatic
+
+    @wp.func
+    def delta_term(j: int, c: Any, p: Any, a: Any):
+        if p.ph_j == c.ph_i:  # per phase, section 3.3.2
+            dh = float(0.0)
+            if wp.static(DHYD):
+                dh = hydrostatic_drho(c.rho_h, c.c_i, c.sim.gravity, p.xij)
+            a.drho += delta_pair(c.dcoef, p.vol_j, c.rho_i, p.rho_j, dh, p.f, p.r2, c.sim.eta2_delta)
+        return a
+
+    return delta_term
+
+
+DECLARATION = Declaration(name="delta_sph", active=lambda plan: plan.delta_sph, reads_i=("pos", "phase"),
+                          reads_j=("pos", "phase"), writes=("drho",), rate_pair=rate_pair)

@@ -7,6 +7,12 @@ an absent effect's fields, which kernels still take as arguments), the fields th
 (sort, migration, halos), the halo fields of an MPI rank and the snapshot fields (`FieldSet`). The passes bind
 their launch arguments to those arrays by name (kernels/passes.py).
 
+Term of the rates pass (kernels/rates.py): `rate_pair(plan)` returns a wp.func (j, c, p, a) -> a, j's part of
+d rho/dt (a.drho) and du/dt (a.acc, a.aif), c the pass context (i's values and the arrays), p the pair's shared
+values (kernels/rates.py RatePair: xij, r2, f, gw = f xij, m_j, vol_j, rho_j, uij, p_j, jt, ph_j, rigid). The
+terms run in registry order, so each sum keeps one order (continuity before delta-SPH; pressure, viscous,
+artificial viscosity, seepage).
+
 Terms of the stress pass (kernels/stress.py), for an effect that needs a sum over the neighbours there:
   acc        its slot in the pass's accumulator: {name: warp type}, zero at the start of the loop
   pair       wp.func (j, c, p, a) -> a: j's part, c the pass context (c.yielded, ...), p the pair's shared values
@@ -69,6 +75,7 @@ class Declaration:
     writes: tuple[str, ...] = ()
     fields: tuple[Field, ...] = ()
     snapshots: tuple[Snapshot, ...] = ()
+    rate_pair: Callable[[Plan], Any] | None = None
     stress: StressTerms | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -87,3 +94,4 @@ class FieldSet:
         self.refresh = tuple(f.name for f in self.all if "refresh" in f.halo and f.name in self.full)
         self.snapshots = tuple(s for d in self.active for s in d.snapshots)
         self.stress_terms = tuple((d.name, d.stress) for d in self.active if d.stress is not None)
+        self.rate_terms = tuple(d.rate_pair(plan) for d in self.active if d.rate_pair is not None)

@@ -13,8 +13,12 @@ and the density equations use the EOS pressure. Not for free surfaces, where p_b
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
+
+from scourhpc.effects.layer import Declaration
 
 
 @wp.func
@@ -24,3 +28,21 @@ def pressure_pair(m_j: float, p_i: float, p_j: float, rho_i: float, rho_j: float
 
 def pressure_np(m_j, p_i, p_j, rho_i, rho_j, grad_w):
     return np.sum(-(m_j * (p_i + p_j) / (rho_i * rho_j))[:, None] * grad_w, axis=0)
+
+
+def rate_pair(plan) -> Any:
+    BACKP = plan.background_pressure
+
+    @wp.func
+    def pressure_term(j: int, c: Any, p: Any, a: Any):
+        p_j = p.p_j
+        if wp.static(BACKP):  # sigma = -(p + p_b) I + tau in eq. 3.5
+            p_j += c.sim.p_back
+        a.acc += pressure_pair(p.m_j, c.p_i, p_j, c.rho_i, p.rho_j, p.gw)  # eq. 3.5, -p part
+        return a
+
+    return pressure_term
+
+
+DECLARATION = Declaration(name="pressure", reads_i=("pos", "vel"), reads_j=("pos", "vel", "phase"),
+                          writes=("acc",), rate_pair=rate_pair)

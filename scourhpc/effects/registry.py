@@ -3,12 +3,29 @@ composed. Adding an effect: its module with its Declaration, and one line here."
 
 from __future__ import annotations
 
-from scourhpc.effects import interface_traction, particles, plug_anchor, suspension, viscosity, yield_dp
+from scourhpc.effects import (
+    artificial_viscosity,
+    continuity,
+    delta_sph,
+    interface_traction,
+    particles,
+    plug_anchor,
+    pressure,
+    seepage,
+    suspension,
+    viscosity,
+    yield_dp,
+)
 from scourhpc.effects.layer import Declaration, FieldSet
 
 DECLARATIONS: tuple[Declaration, ...] = (
     particles.DECLARATION,
+    continuity.DECLARATION,  # d rho/dt: continuity, then delta-SPH
+    delta_sph.DECLARATION,
+    pressure.DECLARATION,  # du/dt: pressure, viscous, artificial viscosity, seepage
     viscosity.DECLARATION,
+    artificial_viscosity.DECLARATION,
+    seepage.DECLARATION,
     yield_dp.DECLARATION,
     interface_traction.DECLARATION,
     suspension.DECLARATION,

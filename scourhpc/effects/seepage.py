@@ -15,9 +15,14 @@ sediment phase (water has no K), passed by the caller.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 from numpy.typing import ArrayLike
+
+from scourhpc.effects.kernel import wendland_w
+from scourhpc.effects.layer import Declaration
 
 
 def darcy_k(porosity: float, rho_w: float, g: float, permeability: float) -> float:
@@ -54,3 +59,17 @@ def seepage_np(m_j: ArrayLike, rho_i: ArrayLike, rho_j: ArrayLike, k_ij: ArrayLi
     r2 = np.sum(x_ij**2, axis=1)
     c = -(m_j / (rho_i * rho_j)) * k_ij * np.sum(u_ij * x_ij, axis=1) / (r2 + 0.01 * h * h) * w_ij
     return np.sum(c[:, None] * x_ij, axis=0)
+
+
+def rate_pair(plan) -> Any:
+    @wp.func
+    def seepage_term(j: int, c: Any, p: Any, a: Any):  # eq. 3.39, c.k_i = K of yielded sediment i (0 otherwise)
+        w = wendland_w(wp.sqrt(p.r2) * c.sim.inv_h, c.sim.ad)
+        a.acc += seepage_pair(p.m_j, c.rho_i, p.rho_j, c.k_i, p.uij, p.xij, p.r2, c.sim.h * c.sim.h, w)
+        return a
+
+    return seepage_term
+
+
+DECLARATION = Declaration(name="seepage", active=lambda plan: plan.seepage, reads_i=("pos", "vel", "yielded"),
+                          reads_j=("pos", "vel", "phase"), writes=("acc",), rate_pair=rate_pair)

@@ -8,9 +8,12 @@ Symmetric stress tensors are stored as two vec3: a = (xx, yy, zz), b = (xy, xz, 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 
+from scourhpc.effects.interface_viscosity import interface_viscosity
 from scourhpc.effects.layer import Declaration, Field
 
 
@@ -58,6 +61,40 @@ def second_invariant_np(e):
     return 0.5 * np.sum(e * e, axis=(-2, -1))
 
 
+def rate_pair(plan) -> Any:
+    """j's viscous part of du/dt (eq. 3.5): the stress form, or for a fluid-wall pair the Morris et al. (1997) term
+    against the wall's mirror-ghost velocity. The stress form with the walls' own tau extends tau evenly across the
+    wall, which cancels the stress divergence at the first fluid layer (measured: 80 % slip in
+    poiseuille_bingham2d); with the pair term the channel profile is within 3.2 % (Newtonian) of the analytic one.
+    With the interface-viscosity effect a pair of two mobile phases takes the harmonic-mean viscosity in the same
+    form, and its pull is kept apart for the interface traction (a.aif, effects/interface_traction.py)."""
+    IFV = plan.interface_viscosity
+    ITR = plan.interface_traction
+
+    @wp.func
+    def viscous_term(j: int, c: Any, p: Any, a: Any):
+        mu_m = float(-1.0)  # the pair's Morris viscosity; < 0: the stress form of eq. 3.5
+        cross = int(0)
+        if p.jt[3] > 0.5 and c.mu_i > 0.0:
+            mu_m = c.mu_i
+        if wp.static(IFV):
+            if p.ph_j != c.ph_i and p.jt[3] < 0.5:
+                mu_m = interface_viscosity(c.mu_i, c.mu_eff[j])
+                cross = 1
+        if mu_m >= 0.0:
+            da = (p.m_j * 2.0 * mu_m / (c.rho_i * p.rho_j) * wp.dot(p.xij, p.gw) / (p.r2 + c.sim.eta2_av)) * (
+                c.ui - c.uvisc[j])
+            a.acc += da
+            if wp.static(ITR):
+                if cross == 1:
+                    a.aif += da
+        else:
+            a.acc += stress_pair(p.m_j, c.tau_i, unpack(c.tau_a[j], c.tau_b[j]), c.rho_i, p.rho_j, p.gw)
+        return a
+
+    return viscous_term
+
+
 # The stress form's arrays: tau (two vec3, read of the neighbours by the rates pass: a stress output that halos
 # copy), the viscous time-step limit, the velocity the gradient reads (the walls' mirror ghosts) and the
 # particle's viscosity (read of neighbours by the interface pairs).
@@ -67,6 +104,7 @@ DECLARATION = Declaration(
     reads_i=("pos", "vel", "uvisc", "phase", "yielded", "acc"),
     reads_j=("pos", "uvisc", "phase", "yielded", "tau_a", "tau_b", "mu_eff"),
     writes=("tau_a", "tau_b", "nu_dt", "mu_eff", "yield_next"),
+    rate_pair=rate_pair,
     fields=(
         Field("tau_a", wp.vec3, halo=("post_stress",)),
         Field("tau_b", wp.vec3, halo=("post_stress",)),

@@ -1,24 +1,23 @@
 """The rates pass: continuity (3.4) + delta-SPH (3.16) -> d rho/dt; pressure + viscous stress (3.5) or artificial
 viscosity, seepage (3.39), + gravity -> du/dt; with the interface traction, the other phase's pull on sediment.
 
-One kernel per plan (wp.static switches: an absent effect's code is not generated). The pair term reads i's
-values and the arrays from a context struct (`RateCtx`) and accumulates into `RateAcc`, through the one
-neighbour loop (kernels/loop.py).
+One kernel per plan (wp.static switches: an absent effect's code is not generated). The pair's part is the sum
+of the declared effects' pair terms (effects/layer.py rate_pair; continuity, delta_sph, pressure, viscosity,
+artificial_viscosity, seepage), composed in registry order; they read i's values and the arrays from a context
+struct (`RateCtx`), the pair's shared values from `RatePair`, and accumulate into `RateAcc`, through the one
+neighbour loop (kernels/loop.py). i's own values and the per-particle closing (gravity, the interface traction,
+the mirror walls' density) stay here.
 """
 
 from typing import Any
 
 import warp as wp
 
-from scourhpc.effects.artificial_viscosity import artificial_pair
-from scourhpc.effects.continuity import continuity_pair
-from scourhpc.effects.delta_sph import delta_pair, hydrostatic_drho, hydrostatic_scale
+from scourhpc.effects.delta_sph import hydrostatic_scale
 from scourhpc.effects.interface_traction import interface_traction
-from scourhpc.effects.interface_viscosity import interface_viscosity
-from scourhpc.effects.kernel import wendland_f, wendland_w
-from scourhpc.effects.pressure import pressure_pair
-from scourhpc.effects.seepage import seepage_pair
-from scourhpc.effects.viscosity import stress_pair, unpack
+from scourhpc.effects.kernel import wendland_f
+from scourhpc.effects.registry import field_set
+from scourhpc.effects.viscosity import unpack
 from scourhpc.kernels.interactions import PhaseRow, Sim
 from scourhpc.kernels.loop import make_image, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
@@ -56,6 +55,24 @@ class RateCtx:
 
 
 @wp.struct
+class RatePair:
+    """What a pair's terms share (effects/layer.py, rate_pair)."""
+
+    xij: wp.vec3
+    r2: float
+    f: float  # F_ij of the Wendland gradient, grad W = F x_ij
+    gw: wp.vec3
+    m_j: float
+    vol_j: float
+    rho_j: float
+    uij: wp.vec3
+    p_j: float
+    jt: wp.vec4
+    ph_j: int
+    rigid: float  # 1 for a pair of plugs (no strain in eq. 3.4)
+
+
+@wp.struct
 class RateAcc:
     acc: wp.vec3
     drho: float
@@ -64,17 +81,15 @@ class RateAcc:
 
 def make_rates(plan: Plan, opts: dict) -> Any:
     LAM = plan.laminar
-    AV = plan.artificial
-    DEL = plan.delta_sph
     GRAV = plan.gravity
     DHYD = plan.delta_hydrostatic
     YIELD = plan.yield_dp
-    SEEP = plan.seepage
     BACKP = plan.background_pressure
-    IFV = plan.interface_viscosity
     MDBC = plan.mirror_boundary
     ITR = plan.interface_traction
     image = make_image(plan.periodic_x)
+
+    terms = field_set(plan).rate_terms  # the declared effects' pair terms, in registry order
 
     @wp.func
     def rate_pair(j: int, c: RateCtx, a: RateAcc) -> RateAcc:
@@ -82,58 +97,24 @@ def make_rates(plan: Plan, opts: dict) -> Any:
         xij = image(c.xi - wp.vec3(pj[0], pj[1], pj[2]), c.grid)
         r2 = wp.dot(xij, xij)
         if r2 < c.sim.support2 and r2 > 0.0:
+            p = RatePair()
+            p.xij = xij
+            p.r2 = r2
             vj = c.vel[j]
-            rho_j = pj[3]
-            uij = c.ui - wp.vec3(vj[0], vj[1], vj[2])
-            ph_j = c.phase[j]
-            jt = c.jtab[ph_j]
-            m_j = jt[0]
-            f = wendland_f(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad, c.sim.inv_h2)
-            gw = f * xij
-            vol_j = m_j / rho_j
-            rigid = float(0.0)
+            p.rho_j = pj[3]
+            p.uij = c.ui - wp.vec3(vj[0], vj[1], vj[2])
+            p.p_j = vj[3]
+            p.ph_j = c.phase[j]
+            p.jt = c.jtab[p.ph_j]
+            p.m_j = p.jt[0]
+            p.f = wendland_f(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad, c.sim.inv_h2)
+            p.gw = p.f * xij
+            p.vol_j = p.m_j / p.rho_j
             if wp.static(YIELD):  # two plugs: their relative motion is no strain (section 3.4.3; see rates)
                 if c.plug_i > 0.0:  # only a plug reads its neighbour's flag
-                    rigid = c.plug_i * jt[2] * (1.0 - c.yielded[j])
-            a.drho += (1.0 - rigid) * continuity_pair(c.rho_i, vol_j, uij, gw)  # eq. 3.4
-            if wp.static(DEL):
-                if ph_j == c.ph_i:  # per phase, section 3.3.2
-                    dh = float(0.0)
-                    if wp.static(DHYD):
-                        dh = hydrostatic_drho(c.rho_h, c.c_i, c.sim.gravity, xij)
-                    a.drho += delta_pair(c.dcoef, vol_j, c.rho_i, rho_j, dh, f, r2, c.sim.eta2_delta)
-            p_j = vj[3]
-            if wp.static(BACKP):  # sigma = -(p + p_b) I + tau in eq. 3.5 (effects/pressure.py)
-                p_j += c.sim.p_back
-            a.acc += pressure_pair(m_j, c.p_i, p_j, c.rho_i, rho_j, gw)  # eq. 3.5, -p part
-            if wp.static(LAM):
-                # fluid-wall pair: Morris et al. (1997) viscous term against the wall's mirror-ghost velocity.
-                # The stress form with the walls' own tau extends tau evenly across the wall, which cancels the
-                # stress divergence at the first fluid layer (measured: 80 % slip in poiseuille_bingham2d);
-                # with this pair term the channel profile is within 3.2 % (Newtonian) of the analytic one.
-                mu_m = float(-1.0)  # the pair's Morris viscosity; < 0: the stress form of eq. 3.5
-                cross = int(0)
-                if jt[3] > 0.5 and c.mu_i > 0.0:
-                    mu_m = c.mu_i
-                if wp.static(IFV):  # a pair of two mobile phases: the interface-viscosity effect's harmonic mean
-                    if ph_j != c.ph_i and jt[3] < 0.5:
-                        mu_m = interface_viscosity(c.mu_i, c.mu_eff[j])
-                        cross = 1
-                if mu_m >= 0.0:
-                    da = (m_j * 2.0 * mu_m / (c.rho_i * rho_j) * wp.dot(xij, gw) / (r2 + c.sim.eta2_av)) * (
-                        c.ui - c.uvisc[j])
-                    a.acc += da
-                    if wp.static(ITR):  # the other phase's pull, for the traction (effects/interface_traction.py)
-                        if cross == 1:
-                            a.aif += da
-                else:
-                    a.acc += stress_pair(m_j, c.tau_i, unpack(c.tau_a[j], c.tau_b[j]), c.rho_i, rho_j, gw)  # 3.5, tau
-            if wp.static(AV):
-                a.acc += artificial_pair(c.sim.alpha, c.sim.h, m_j, c.c_i, jt[1], c.rho_i, rho_j, uij, xij, r2,
-                                         c.sim.eta2_av, gw)
-            if wp.static(SEEP):  # eq. 3.39, k_i = K of yielded sediment i (0 otherwise)
-                w = wendland_w(wp.sqrt(r2) * c.sim.inv_h, c.sim.ad)
-                a.acc += seepage_pair(m_j, c.rho_i, rho_j, c.k_i, uij, xij, r2, c.sim.h * c.sim.h, w)
+                    p.rigid = c.plug_i * p.jt[2] * (1.0 - c.yielded[j])
+            for k in range(wp.static(len(terms))):
+                a = wp.static(terms[k])(j, c, p, a)
         return a
 
     loop = neighbour_loop(rate_pair, RateCtx, RateAcc, plan.periodic_x)
@@ -165,7 +146,7 @@ def make_rates(plan: Plan, opts: dict) -> Any:
         if wp.static(LAM):
             c.mu_i = mu_eff[i] * row.mobile
         c.k_i = float(0.0)
-        if wp.static(SEEP):
+        if wp.static(plan.seepage):
             c.k_i = row.darcy * row.sed * yielded[i]
         # Un-yielded sediment does not deform (section 3.4.3): in the paper plugs never move, so a pair of plugs adds
         # nothing to the continuity equation. Here plugs are carried at their neighbours' mean velocity

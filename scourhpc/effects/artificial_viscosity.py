@@ -2,8 +2,6 @@
 Newtonian stress of eqs. 3.11-3.13: du_i/dt += -sum_j m_j Pi_ij grad_i W_ij with, for u_ij . x_ij < 0,
 Pi_ij = -alpha cbar_ij mu_ij / rhobar_ij, mu_ij = h u_ij . x_ij / (r_ij^2 + 0.01 h^2)."""
 
-from __future__ import annotations
-
 from typing import Any
 
 import numpy as np
@@ -30,9 +28,9 @@ def artificial_np(alpha, h, m_j, c_i, c_j, rho_i, rho_j, u_ij, x_ij, grad_w):
     return np.sum(-(m_j * pi)[:, None] * grad_w, axis=0)
 
 
-def rate_pair(plan) -> Any:
+def rate_pair(plan: Any, t: Any) -> Any:
     @wp.func
-    def artificial_term(j: int, c: Any, p: Any, a: Any):
+    def artificial_term(j: int, c: t.ctx, p: t.pair, a: t.acc) -> t.acc:
         a.acc += artificial_pair(c.sim.alpha, c.sim.h, p.m_j, c.c_i, p.jt[1], c.rho_i, p.rho_j, p.uij, p.xij, p.r2,
                                  c.sim.eta2_av, p.gw)
         return a

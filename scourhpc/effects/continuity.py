@@ -1,7 +1,5 @@
 """Continuity, eq. 3.4: d rho_i / dt = rho_i sum_j (m_j / rho_j) (u_i - u_j) . grad_i W_ij."""
 
-from __future__ import annotations
-
 from typing import Any
 
 import numpy as np
@@ -19,9 +17,9 @@ def continuity_np(rho_i, vol_j, u_ij, grad_w):
     return rho_i * np.sum(vol_j * np.sum(u_ij * grad_w, axis=-1))
 
 
-def rate_pair(plan) -> Any:
+def rate_pair(plan: Any, t: Any) -> Any:
     @wp.func
-    def continuity_term(j: int, c: Any, p: Any, a: Any):
+    def continuity_term(j: int, c: t.ctx, p: t.pair, a: t.acc) -> t.acc:
         a.drho += (1.0 - p.rigid) * continuity_pair(c.rho_i, p.vol_j, p.uij, p.gw)  # eq. 3.4
         return a
 

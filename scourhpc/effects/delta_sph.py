@@ -17,8 +17,6 @@ with c0 = 20 m/s (rho = 1.0095 rho0): the diffusion then holds the column in a d
 the momentum balance wants, which kept the bed pressure of hydrostatic2d ~0.9 % high at every resolution.
 """
 
-from __future__ import annotations
-
 from typing import Any
 
 import numpy as np
@@ -51,11 +49,11 @@ def delta_np(coef, vol_j, rho_i, rho_j, xij, grad_w, h, drho_h=0.0):
     return coef * np.sum(vol_j * np.sum(psi * grad_w, axis=1))
 
 
-def rate_pair(plan) -> Any:
+def rate_pair(plan: Any, t: Any) -> Any:
     DHYD = plan.delta_hydrostatic
 
     @wp.func
-    def delta_term(j: int, c: Any, p: Any, a: Any):
+    def delta_term(j: int, c: t.ctx, p: t.pair, a: t.acc) -> t.acc:
         if p.ph_j == c.ph_i:  # per phase, section 3.3.2
             dh = float(0.0)
             if wp.static(DHYD):

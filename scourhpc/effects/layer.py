@@ -7,18 +7,24 @@ an absent effect's fields, which kernels still take as arguments), the fields th
 (sort, migration, halos), the halo fields of an MPI rank and the snapshot fields (`FieldSet`). The passes bind
 their launch arguments to those arrays by name (kernels/passes.py).
 
-Term of the rates pass (kernels/rates.py): `rate_pair(plan)` returns a wp.func (j, c, p, a) -> a, j's part of
+Terms are made by factories that take the pass's types (`PassTypes`: t.ctx, t.pair, t.acc, t.row, t.out), so
+every wp.func has concrete argument types: Warp's module hash does not see the closure values of a generic
+(typing.Any) function, and a kernel cached for one plan was then loaded for another (measured: the interface
+viscosity's branch missing from a two-phase plan's rates pass).
+
+Term of the rates pass (kernels/rates.py): `rate_pair(plan, t)` returns a wp.func (j, c, p, a) -> a, j's part of
 d rho/dt (a.drho) and du/dt (a.acc, a.aif), c the pass context (i's values and the arrays), p the pair's shared
 values (kernels/rates.py RatePair: xij, r2, f, gw = f xij, m_j, vol_j, rho_j, uij, p_j, jt, ph_j, rigid). The
 terms run in registry order, so each sum keeps one order (continuity before delta-SPH; pressure, viscous,
 artificial viscosity, seepage).
 
-Terms of the stress pass (kernels/stress.py), for an effect that needs a sum over the neighbours there:
+Terms of the stress pass (kernels/stress.py), for an effect that needs a sum over the neighbours there (each
+a factory t -> wp.func):
   acc        its slot in the pass's accumulator: {name: warp type}, zero at the start of the loop
-  pair       wp.func (j, c, p, a) -> a: j's part, c the pass context (c.yielded, ...), p the pair's shared values
+  pair       (j, c, p, a) -> a: j's part, c the pass context (c.yielded, ...), p the pair's shared values
              (p.vol_j = m_j / rho_j, p.jt = j's row of the phase table's jtab, p.ph_j), a the accumulator
-  viscosity  wp.func (mu_s, y, nu_t, rho_i, row, a) -> mu_s: the sediment viscosity after the yield decision
-  store      wp.func (i, fx, a): writes the effect's outputs, fx the struct of the effect arrays (`writes`)
+  viscosity  (mu_s, y, nu_t, rho_i, row, a) -> mu_s: the sediment viscosity after the yield decision
+  store      (i, out, a): writes the effect's outputs, out the struct of the pass's output arrays (`writes`)
 """
 
 from __future__ import annotations
@@ -59,6 +65,17 @@ class Snapshot:
 
 
 @dataclass(frozen=True)
+class PassTypes:
+    """The types a pass gives its terms: context, pair values, accumulator, phase-table row, outputs."""
+
+    ctx: Any
+    pair: Any
+    acc: Any
+    row: Any = None
+    out: Any = None
+
+
+@dataclass(frozen=True)
 class StressTerms:
     acc: dict[str, Any]
     pair: Any = None
@@ -94,4 +111,4 @@ class FieldSet:
         self.refresh = tuple(f.name for f in self.all if "refresh" in f.halo and f.name in self.full)
         self.snapshots = tuple(s for d in self.active for s in d.snapshots)
         self.stress_terms = tuple((d.name, d.stress) for d in self.active if d.stress is not None)
-        self.rate_terms = tuple(d.rate_pair(plan) for d in self.active if d.rate_pair is not None)
+        self.rate_terms = tuple(d.rate_pair for d in self.active if d.rate_pair is not None)  # factories

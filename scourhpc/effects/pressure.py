@@ -11,8 +11,6 @@ sheared layers of poiseuille_bingham2d grow a 2 dx-wavelength mode across x, fed
 in Morris et al. (1997). Only the momentum sees p_b: the stored pressure, the gauges, the yield strength (3.28)
 and the density equations use the EOS pressure. Not for free surfaces, where p_b would push the surface apart."""
 
-from __future__ import annotations
-
 from typing import Any
 
 import numpy as np
@@ -30,11 +28,11 @@ def pressure_np(m_j, p_i, p_j, rho_i, rho_j, grad_w):
     return np.sum(-(m_j * (p_i + p_j) / (rho_i * rho_j))[:, None] * grad_w, axis=0)
 
 
-def rate_pair(plan) -> Any:
+def rate_pair(plan: Any, t: Any) -> Any:
     BACKP = plan.background_pressure
 
     @wp.func
-    def pressure_term(j: int, c: Any, p: Any, a: Any):
+    def pressure_term(j: int, c: t.ctx, p: t.pair, a: t.acc) -> t.acc:
         p_j = p.p_j
         if wp.static(BACKP):  # sigma = -(p + p_b) I + tau in eq. 3.5
             p_j += c.sim.p_back

@@ -13,8 +13,6 @@ over all neighbours j irrespective of phase, for yielded sediment i only (sectio
 sediment phase (water has no K), passed by the caller.
 """
 
-from __future__ import annotations
-
 from typing import Any
 
 import numpy as np
@@ -61,9 +59,10 @@ def seepage_np(m_j: ArrayLike, rho_i: ArrayLike, rho_j: ArrayLike, k_ij: ArrayLi
     return np.sum(c[:, None] * x_ij, axis=0)
 
 
-def rate_pair(plan) -> Any:
+def rate_pair(plan: Any, t: Any) -> Any:
     @wp.func
-    def seepage_term(j: int, c: Any, p: Any, a: Any):  # eq. 3.39, c.k_i = K of yielded sediment i (0 otherwise)
+    def seepage_term(j: int, c: t.ctx, p: t.pair, a: t.acc) -> t.acc:
+        # eq. 3.39, c.k_i = K of yielded sediment i (0 otherwise)
         w = wendland_w(wp.sqrt(p.r2) * c.sim.inv_h, c.sim.ad)
         a.acc += seepage_pair(p.m_j, c.rho_i, p.rho_j, c.k_i, p.uij, p.xij, p.r2, c.sim.h * c.sim.h, w)
         return a

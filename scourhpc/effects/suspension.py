@@ -17,8 +17,6 @@ never reached 0.3, issue 22). With c_s a sheared-off layer of up to two rows is 
 one a granular flow (0.35), whatever dx (tests/test_suspension_onset.py).
 """
 
-from __future__ import annotations
-
 from typing import Any
 
 import numpy as np
@@ -77,26 +75,36 @@ def vand_viscosity_np(mu: ArrayLike, c_v: ArrayLike, threshold: float = VAND_MAX
     return np.asarray(mu, np.float64) * np.exp(2.5 * c / (1.0 - 39.0 / 64.0 * c))
 
 
-@wp.func
-def volume_pair(j: int, c: Any, p: Any, a: Any):
-    """Stress-pass pair term: j's volume into both sums of eq. 3.40, a.vols = (all, yielded saturated sediment)."""
-    a.vols += wp.vec2(p.vol_j, p.vol_j * p.jt[2] * c.yielded[j])
-    return a
+def volume_pair(t: Any) -> Any:
+    @wp.func
+    def volume_term(j: int, c: t.ctx, p: t.pair, a: t.acc) -> t.acc:
+        """Stress-pass pair term: j's volume into both sums of eq. 3.40, a.vols = (all, yielded saturated
+        sediment)."""
+        a.vols += wp.vec2(p.vol_j, p.vol_j * p.jt[2] * c.yielded[j])
+        return a
+
+    return volume_term
 
 
-@wp.func
-def suspension_viscosity(mu_s: float, y: float, nu_t: float, rho_i: float, row: Any, a: Any) -> float:
-    """Yielded sediment whose solids fraction is below the threshold takes Vand's viscosity (3.42) of the liquid's
-    laminar + eddy viscosity (3.41: "mu the viscosity of eq. 3.14")."""
-    c_s = solids_fraction(concentration(a.vols[1], a.vols[0]), row.porosity)
-    if y > 0.5 and c_s < row.c_threshold:
-        mu_s = vand_viscosity(row.mu_liquid + rho_i * nu_t, c_s, row.c_threshold)
-    return mu_s
+def suspension_viscosity(t: Any) -> Any:
+    @wp.func
+    def vand_term(mu_s: float, y: float, nu_t: float, rho_i: float, row: t.row, a: t.acc) -> float:
+        """Yielded sediment whose solids fraction is below the threshold takes Vand's viscosity (3.42) of the
+        liquid's laminar + eddy viscosity (3.41: "mu the viscosity of eq. 3.14")."""
+        c_s = solids_fraction(concentration(a.vols[1], a.vols[0]), row.porosity)
+        if y > 0.5 and c_s < row.c_threshold:
+            mu_s = vand_viscosity(row.mu_liquid + rho_i * nu_t, c_s, row.c_threshold)
+        return mu_s
+
+    return vand_term
 
 
-@wp.func
-def store_concentration(i: int, out: Any, a: Any):
-    out.conc[i] = concentration(a.vols[1], a.vols[0])
+def store_concentration(t: Any) -> Any:
+    @wp.func
+    def store_term(i: int, out: t.out, a: t.acc):
+        out.conc[i] = concentration(a.vols[1], a.vols[0])
+
+    return store_term
 
 
 # c_v is an output of the stress pass that snapshots record: it travels with the particles and halos copy it

@@ -6,8 +6,6 @@ eps = (G + G^T)/2 - tr(G)/3 I (eq. 3.12, the 3-D deviator; in 2-D the plane-stra
 Symmetric stress tensors are stored as two vec3: a = (xx, yy, zz), b = (xy, xz, yz).
 """
 
-from __future__ import annotations
-
 from typing import Any
 
 import numpy as np
@@ -61,7 +59,7 @@ def second_invariant_np(e):
     return 0.5 * np.sum(e * e, axis=(-2, -1))
 
 
-def rate_pair(plan) -> Any:
+def rate_pair(plan: Any, t: Any) -> Any:
     """j's viscous part of du/dt (eq. 3.5): the stress form, or for a fluid-wall pair the Morris et al. (1997) term
     against the wall's mirror-ghost velocity. The stress form with the walls' own tau extends tau evenly across the
     wall, which cancels the stress divergence at the first fluid layer (measured: 80 % slip in
@@ -72,7 +70,7 @@ def rate_pair(plan) -> Any:
     ITR = plan.interface_traction
 
     @wp.func
-    def viscous_term(j: int, c: Any, p: Any, a: Any):
+    def viscous_term(j: int, c: t.ctx, p: t.pair, a: t.acc) -> t.acc:
         mu_m = float(-1.0)  # the pair's Morris viscosity; < 0: the stress form of eq. 3.5
         cross = int(0)
         if p.jt[3] > 0.5 and c.mu_i > 0.0:

@@ -10,6 +10,8 @@ reads (i's values and the arrays); `Acc` is what the pair accumulates (a wp.stru
   row_gap   (static) skip the rows whose footprint lies beyond 2h of xi; off where a pair reads farther than 2h or
             must see every candidate of the box (the plug paths, the recorders' sums)
 
+`context_struct(name, **fields)` makes such a struct: the fields every loop reads (`CELLS`: xi, starts, grid, sim,
+and the pos and phase arrays every pair reads) and the pass's own; `cells_for(ctx)` fills the common ones.
 `make_image(periodic)` gives the pair the nearest periodic image of x_i - x_j.
 """
 
@@ -17,7 +19,39 @@ from typing import Any
 
 import warp as wp
 
+from scourhpc.kernels.interactions import Sim
 from scourhpc.kernels.neighbours import Grid, cell_range, row_gap2, run_range, scan_hi, scan_lo
+
+CELLS = {"xi": wp.vec3, "starts": wp.array(dtype=wp.int32), "grid": Grid, "sim": Sim,
+         "pos": wp.array(dtype=wp.vec4), "phase": wp.array(dtype=wp.int32)}
+
+
+def make_struct(name: str, fields: dict[str, Any]) -> Any:
+    """A wp.struct with the given fields, in order."""
+    return wp.struct(type(name, (), {"__annotations__": dict(fields), "__qualname__": name, "__module__": __name__}))
+
+
+def context_struct(name: str, **fields: Any) -> Any:
+    """A pass context: the loop's fields (CELLS), then the pass's own."""
+    return make_struct(name, {**CELLS, **fields})
+
+
+def cells_for(ctx: Any) -> Any:
+    """wp.func cells(c, xi, starts, grid, sim, pos, phase) -> c with the loop's fields set, for contexts of type
+    ctx (concrete types: Warp's module hash does not see what a generic function generates)."""
+
+    @wp.func
+    def cells(c: ctx, xi: wp.vec3, starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
+              pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32)) -> ctx:
+        c.xi = xi
+        c.starts = starts
+        c.grid = grid
+        c.sim = sim
+        c.pos = pos
+        c.phase = phase
+        return c
+
+    return cells
 
 
 def make_image(periodic: bool) -> Any:

@@ -8,25 +8,14 @@ import warp as wp
 from scourhpc.effects.kernel import wendland_w
 from scourhpc.effects.plug_anchor import FLOATING, anchor_link, anchored
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import make_image, neighbour_loop
+from scourhpc.kernels.loop import cells_for, context_struct, make_image, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
 from scourhpc.plan import Plan
 
-
-@wp.struct
-class PlugCtx:
-    i: int
-    xi: wp.vec3
-    fixed: float  # 1 for an anchored plug
-    starts: wp.array(dtype=wp.int32)
-    grid: Grid
-    sim: Sim
-    pos: wp.array(dtype=wp.vec4)
-    vel: wp.array(dtype=wp.vec4)
-    phase: wp.array(dtype=wp.int32)
-    rows: wp.array(dtype=PhaseRow)
-    yielded: wp.array(dtype=float)
-    anchor: wp.array(dtype=float)
+PlugCtx = context_struct("PlugCtx", i=int, fixed=float,  # fixed: 1 for an anchored plug
+                         vel=wp.array(dtype=wp.vec4), rows=wp.array(dtype=PhaseRow), yielded=wp.array(dtype=float),
+                         anchor=wp.array(dtype=float))
+cells = cells_for(PlugCtx)
 
 
 def make_plug_passes(plan: Plan, opts: dict) -> tuple[Any, Any]:
@@ -72,14 +61,8 @@ def make_plug_passes(plan: Plan, opts: dict) -> tuple[Any, Any]:
     def context(i: int, xi: wp.vec3, starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
                 pos: wp.array(dtype=wp.vec4), phase: wp.array(dtype=wp.int32), rows: wp.array(dtype=PhaseRow),
                 yielded: wp.array(dtype=float), anchor: wp.array(dtype=float)) -> PlugCtx:
-        c = PlugCtx()
+        c = cells(PlugCtx(), xi, starts, grid, sim, pos, phase)
         c.i = i
-        c.xi = xi
-        c.starts = starts
-        c.grid = grid
-        c.sim = sim
-        c.pos = pos
-        c.phase = phase
         c.rows = rows
         c.yielded = yielded
         c.anchor = anchor

@@ -16,42 +16,27 @@ import warp as wp
 from scourhpc.effects.delta_sph import hydrostatic_scale
 from scourhpc.effects.interface_traction import interface_traction
 from scourhpc.effects.kernel import wendland_f
+from scourhpc.effects.layer import PassTypes
 from scourhpc.effects.registry import field_set
 from scourhpc.effects.viscosity import unpack
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import make_image, neighbour_loop
+from scourhpc.kernels.loop import cells_for, context_struct, make_image, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
 from scourhpc.plan import Plan
 
-
-@wp.struct
-class RateCtx:
-    """Particle i's values and what the rate pair reads of its neighbours."""
-
-    xi: wp.vec3
-    ui: wp.vec3
-    rho_i: float
-    p_i: float
-    ph_i: int
-    c_i: float
-    rho_h: float  # hydrostatic density slope of the Fourtakas correction (effects/delta_sph.py)
-    dcoef: float  # delta_d h c0 of i's phase (eq. 3.16)
-    tau_i: wp.mat33
-    mu_i: float  # i's viscosity for the Morris wall pairs (0: not a mobile phase)
-    k_i: float  # K of yielded sediment i (eq. 3.39), 0 otherwise
-    plug_i: float  # 1 for un-yielded sediment
-    starts: wp.array(dtype=wp.int32)
-    grid: Grid
-    sim: Sim
-    pos: wp.array(dtype=wp.vec4)
-    vel: wp.array(dtype=wp.vec4)
-    phase: wp.array(dtype=wp.int32)
-    jtab: wp.array(dtype=wp.vec4)
-    tau_a: wp.array(dtype=wp.vec3)
-    tau_b: wp.array(dtype=wp.vec3)
-    uvisc: wp.array(dtype=wp.vec3)
-    mu_eff: wp.array(dtype=float)
-    yielded: wp.array(dtype=float)
+# particle i's values and what the rate pair reads of its neighbours
+RateCtx = context_struct(
+    "RateCtx", ui=wp.vec3, rho_i=float, p_i=float, ph_i=int, c_i=float,
+    rho_h=float,  # hydrostatic density slope of the Fourtakas correction (effects/delta_sph.py)
+    dcoef=float,  # delta_d h c0 of i's phase (eq. 3.16)
+    tau_i=wp.mat33,
+    mu_i=float,  # i's viscosity for the Morris wall pairs (0: not a mobile phase)
+    k_i=float,  # K of yielded sediment i (eq. 3.39), 0 otherwise
+    plug_i=float,  # 1 for un-yielded sediment
+    vel=wp.array(dtype=wp.vec4), jtab=wp.array(dtype=wp.vec4), tau_a=wp.array(dtype=wp.vec3),
+    tau_b=wp.array(dtype=wp.vec3), uvisc=wp.array(dtype=wp.vec3), mu_eff=wp.array(dtype=float),
+    yielded=wp.array(dtype=float))
+cells = cells_for(RateCtx)
 
 
 @wp.struct
@@ -89,7 +74,8 @@ def make_rates(plan: Plan, opts: dict) -> Any:
     ITR = plan.interface_traction
     image = make_image(plan.periodic_x)
 
-    terms = field_set(plan).rate_terms  # the declared effects' pair terms, in registry order
+    t = PassTypes(ctx=RateCtx, pair=RatePair, acc=RateAcc)
+    terms = [make(plan, t) for make in field_set(plan).rate_terms]  # the declared effects' terms, registry order
 
     @wp.func
     def rate_pair(j: int, c: RateCtx, a: RateAcc) -> RateAcc:
@@ -126,9 +112,8 @@ def make_rates(plan: Plan, opts: dict) -> Any:
               yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
               acc: wp.array(dtype=wp.vec3), drho: wp.array(dtype=float), tau_if: wp.array(dtype=float)):
         i = wp.tid()
-        c = RateCtx()
         p4 = pos[i]
-        c.xi = wp.vec3(p4[0], p4[1], p4[2])
+        c = cells(RateCtx(), wp.vec3(p4[0], p4[1], p4[2]), starts, grid, sim, pos, phase)
         rho_i = p4[3]
         c.rho_i = rho_i
         v4 = vel[i]
@@ -163,12 +148,7 @@ def make_rates(plan: Plan, opts: dict) -> Any:
         c.tau_i = wp.mat33()
         if wp.static(LAM):
             c.tau_i = unpack(tau_a[i], tau_b[i])
-        c.starts = starts
-        c.grid = grid
-        c.sim = sim
-        c.pos = pos
         c.vel = vel
-        c.phase = phase
         c.jtab = jtab
         c.tau_a = tau_a
         c.tau_b = tau_b

@@ -7,24 +7,15 @@ import warp as wp
 from scourhpc.effects.kernel import wendland_w
 from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import neighbour_loop
+from scourhpc.kernels.loop import cells_for, context_struct, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
 
 wp.set_module_options(FORWARD_ONLY)
 
 
-@wp.struct
-class PointCtx:
-    xi: wp.vec3
-    i: int  # the particle at xi (-1 for a point)
-    kind: int
-    starts: wp.array(dtype=wp.int32)
-    grid: Grid
-    sim: Sim
-    pos: wp.array(dtype=wp.vec4)
-    vel: wp.array(dtype=wp.vec4)
-    phase: wp.array(dtype=wp.int32)
-    rows: wp.array(dtype=PhaseRow)
+PointCtx = context_struct("PointCtx", i=int,  # the particle at xi (-1 for a point)
+                          kind=int, vel=wp.array(dtype=wp.vec4), rows=wp.array(dtype=PhaseRow))
+cells = cells_for(PointCtx)
 
 
 @wp.func
@@ -68,15 +59,9 @@ count_loop = neighbour_loop(count_pair, PointCtx, int, periodic=True, row_gap=Fa
 def point_context(x: wp.vec3, pos: wp.array(dtype=wp.vec4), vel: wp.array(dtype=wp.vec4),
                   phase: wp.array(dtype=wp.int32), starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim,
                   rows: wp.array(dtype=PhaseRow)) -> PointCtx:
-    c = PointCtx()
-    c.xi = x
+    c = cells(PointCtx(), x, starts, grid, sim, pos, phase)
     c.i = -1
-    c.starts = starts
-    c.grid = grid
-    c.sim = sim
-    c.pos = pos
     c.vel = vel
-    c.phase = phase
     c.rows = rows
     return c
 

@@ -35,7 +35,7 @@ from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, shift_coef, shift_vector
 from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import make_image, neighbour_loop
+from scourhpc.kernels.loop import cells_for, context_struct, make_image, neighbour_loop
 from scourhpc.kernels.neighbours import Grid, wrap_x
 from scourhpc.kernels.reduce import REDUCE_THREADS
 
@@ -44,17 +44,10 @@ if TYPE_CHECKING:
     from scourhpc.model import Model, State
 
 
-@wp.struct
-class ShiftCtx:
-    xi: wp.vec3
-    starts: wp.array(dtype=wp.int32)
-    grid: Grid
-    sim: Sim
-    pos: wp.array(dtype=wp.vec4)
-    phase: wp.array(dtype=wp.int32)
-    jtab: wp.array(dtype=wp.vec4)
-    grad_c: wp.array(dtype=wp.vec3)  # pass 2: pass 1's grad C and free-surface flags
-    fs: wp.array(dtype=float)
+# pass 2 reads pass 1's grad C and free-surface flags of the neighbours
+ShiftCtx = context_struct("ShiftCtx", jtab=wp.array(dtype=wp.vec4), grad_c=wp.array(dtype=wp.vec3),
+                          fs=wp.array(dtype=float))
+cells = cells_for(ShiftCtx)
 
 
 @wp.struct
@@ -111,13 +104,7 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
     @wp.func
     def context(xi: wp.vec3, starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, pos: wp.array(dtype=wp.vec4),
                 phase: wp.array(dtype=wp.int32), jtab: wp.array(dtype=wp.vec4)) -> ShiftCtx:
-        c = ShiftCtx()
-        c.xi = xi
-        c.starts = starts
-        c.grid = grid
-        c.sim = sim
-        c.pos = pos
-        c.phase = phase
+        c = cells(ShiftCtx(), xi, starts, grid, sim, pos, phase)
         c.jtab = jtab
         return c
 

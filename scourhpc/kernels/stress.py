@@ -12,14 +12,14 @@ from scourhpc.effects.eos import tait_pressure
 from scourhpc.effects.gradient_correction import corrected_gradient, moment_pair
 from scourhpc.effects.interface_traction import is_dragged
 from scourhpc.effects.kernel import wendland_f
-from scourhpc.effects.layer import FieldSet
+from scourhpc.effects.layer import FieldSet, PassTypes
 from scourhpc.effects.les import smagorinsky_nu
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
 from scourhpc.effects.rheology import capped_viscosity, hbp_viscosity
 from scourhpc.effects.viscosity import pack_a, pack_b, second_invariant, strain_rate
 from scourhpc.effects.yield_dp import holding_stress, is_unheld, is_yielded, yield_strength
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import make_image, neighbour_loop
+from scourhpc.kernels.loop import cells_for, context_struct, make_image, make_struct, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
 from scourhpc.plan import Plan
 
@@ -27,24 +27,12 @@ from scourhpc.plan import Plan
 STRESS_OUT = {"tau_a": wp.vec3, "tau_b": wp.vec3, "nu_dt": float, "yield_next": float, "mu_eff": float}
 
 
-def make_struct(name: str, fields: dict[str, Any]) -> Any:
-    """A wp.struct with the given fields (generated for the plan's declared effects)."""
-    return wp.struct(type(name, (), {"__annotations__": dict(fields), "__qualname__": name, "__module__": __name__}))
-
-
-@wp.struct
-class StressCtx:
-    xi: wp.vec3
-    ui: wp.vec3
-    ph_i: int
-    starts: wp.array(dtype=wp.int32)
-    grid: Grid
-    sim: Sim
-    pos: wp.array(dtype=wp.vec4)
-    vel: wp.array(dtype=wp.vec3)  # the velocity the gradient reads: the walls' ghosts (uvisc)
-    phase: wp.array(dtype=wp.int32)
-    jtab: wp.array(dtype=wp.vec4)
-    yielded: wp.array(dtype=float)  # the neighbours' flags of the last decision
+StressCtx = context_struct(
+    "StressCtx", ui=wp.vec3, ph_i=int,
+    vel=wp.array(dtype=wp.vec3),  # the velocity the gradient reads: the walls' ghosts (uvisc)
+    jtab=wp.array(dtype=wp.vec4),
+    yielded=wp.array(dtype=float))  # the neighbours' flags of the last decision
+cells = cells_for(StressCtx)
 
 
 @wp.struct
@@ -70,9 +58,6 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
     image = make_image(plan.periodic_x)
     terms = [t for _, t in fields.stress_terms]
     slots = {k: v for t in terms for k, v in t.acc.items()}
-    pairs = [t.pair for t in terms if t.pair is not None]
-    viscosities = [t.viscosity for t in terms if t.viscosity is not None]
-    stores = [t.store for t in terms if t.store is not None]
     Acc = make_struct("StressAcc", {"g": wp.mat33, "gx": wp.mat33, "lm": wp.mat33, "feel": float, **slots})
     dtypes = {f.name: f.dtype for f in fields.all}
     out_fields = dict(STRESS_OUT)
@@ -80,6 +65,10 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
         if d.stress is not None:
             out_fields.update({w: dtypes[w] for w in d.writes})
     Out = make_struct("StressOut", {k: wp.array(dtype=v) for k, v in out_fields.items()})
+    types = PassTypes(ctx=StressCtx, pair=StressPair, acc=Acc, row=PhaseRow, out=Out)
+    pairs = [t.pair(types) for t in terms if t.pair is not None]
+    viscosities = [t.viscosity(types) for t in terms if t.viscosity is not None]
+    stores = [t.store(types) for t in terms if t.store is not None]
 
     @wp.func
     def grad_pair(j: int, c: StressCtx, a: Acc):
@@ -176,16 +165,10 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
         i = wp.tid()
         p4 = pos[i]
         v4 = vel[i]
-        c = StressCtx()
-        c.xi = wp.vec3(p4[0], p4[1], p4[2])
+        c = cells(StressCtx(), wp.vec3(p4[0], p4[1], p4[2]), starts, grid, sim, pos, phase)
         c.ui = uvisc[i]
         c.ph_i = phase[i]
-        c.starts = starts
-        c.grid = grid
-        c.sim = sim
-        c.pos = pos
         c.vel = uvisc
-        c.phase = phase
         c.jtab = jtab
         c.yielded = yielded
         a = loop(c, Acc())

@@ -10,21 +10,13 @@ from scourhpc.effects.eos import tait_density, tait_pressure
 from scourhpc.effects.kernel import wendland_w
 from scourhpc.effects.mirror_boundary import wall_pressure_value
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import make_image, neighbour_loop
+from scourhpc.kernels.loop import cells_for, context_struct, make_image, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
 from scourhpc.plan import Plan
 
-
-@wp.struct
-class MirrorCtx:
-    xi: wp.vec3  # the mirror point
-    starts: wp.array(dtype=wp.int32)
-    grid: Grid
-    sim: Sim
-    pos: wp.array(dtype=wp.vec4)
-    vel: wp.array(dtype=wp.vec4)
-    phase: wp.array(dtype=wp.int32)
-    rows: wp.array(dtype=PhaseRow)
+# xi: the mirror point
+MirrorCtx = context_struct("MirrorCtx", vel=wp.array(dtype=wp.vec4), rows=wp.array(dtype=PhaseRow))
+cells = cells_for(MirrorCtx)
 
 
 @wp.struct
@@ -105,14 +97,8 @@ def make_wall_ghosts(plan: Plan, opts: dict) -> Any:
                 uvisc[i] = u
             return
         p4 = pos[i]
-        c = MirrorCtx()
-        c.xi = wp.vec3(p4[0], p4[1], p4[2]) + mirror[i]
-        c.starts = starts
-        c.grid = grid
-        c.sim = sim
-        c.pos = pos
+        c = cells(MirrorCtx(), wp.vec3(p4[0], p4[1], p4[2]) + mirror[i], starts, grid, sim, pos, phase)
         c.vel = vel
-        c.phase = phase
         c.rows = rows
         a = MirrorAcc()
         a.ulo = wp.vec3(1.0e30, 1.0e30, 1.0e30)

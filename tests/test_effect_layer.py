@@ -1,0 +1,50 @@
+"""The effect layer (effects/layer.py, registry.py): the State's arrays, travelling, halo and snapshot fields come
+from the effects a plan switches on; the passes bind their launch arguments to them by name."""
+
+from scourhpc.effects.registry import DECLARATIONS, field_set
+from scourhpc.kernels.passes import make_passes
+from scourhpc.plan import resolve
+from scourhpc.scene import load_scene
+
+
+def _fields(name):
+    return field_set(resolve(load_scene(name))[0])
+
+
+def test_a_water_scene_carries_no_sediment_fields():
+    f = _fields("dambreak2d")
+    assert {"tau_a", "tau_b", "mu_eff", "uvisc"} <= f.full  # the stress form
+    assert not {"conc", "anchor", "anchor_next", "tau_if"} & f.full  # 1-element placeholders
+    assert f.travel == ("posd", "rhod", "pos", "vel", "phase", "id", "yielded", "mirror")
+    assert f.refresh == ("pos", "vel", "yielded", "acc")
+    assert set(f.post_stress) == {"yielded", "tau_a", "tau_b", "mu_eff"}
+    assert [s.key for s in f.snapshots] == ["position", "velocity", "density", "pressure", "phase", "id",
+                                            "wall_mirror"]
+
+
+def test_a_sediment_scene_adds_what_its_effects_declare():
+    f = _fields("erodible_dambreak2d")
+    assert {"conc", "anchor", "anchor_next", "tau_if"} <= f.full
+    assert f.travel[-2:] == ("conc", "anchor")
+    assert f.refresh == ("pos", "vel", "yielded", "acc", "anchor")
+    assert set(f.post_stress) == {"tau_a", "tau_b", "yielded", "conc", "mu_eff"}  # the MPI exchange mode's copies
+    assert {"yielded", "concentration", "plug_anchor"} <= {s.key for s in f.snapshots}
+
+
+def test_an_artificial_viscosity_plan_has_no_stress_arrays():
+    plan = resolve(load_scene("dambreak2d", ['physics.viscosity="artificial"']))[0]
+    f = field_set(plan)
+    assert not {"tau_a", "tau_b", "mu_eff", "uvisc", "nu_dt"} & f.full
+    assert make_passes(plan).stress is None
+
+
+def test_every_kernel_parameter_names_a_declared_field_or_a_model_constant():
+    """Launches bind by name (kernels/passes.py launch): a parameter must be a declared field, a constant of the
+    Model or the cell list, or a value the evaluation passes (decide)."""
+    declared = {f.name for d in DECLARATIONS for f in d.fields}
+    known = declared | {"starts", "grid", "sim", "rows", "jtab", "decide"}
+    passes = make_passes(resolve(load_scene("erodible_dambreak2d"))[0])
+    for k in (passes.wall_ghosts, passes.stress, passes.rates, passes.plug_anchor, passes.plug_velocity):
+        for a in k.adj.args:
+            names = set(k.scour_structs[a.label].vars) if a.label in getattr(k, "scour_structs", {}) else {a.label}
+            assert names <= known, (k.key, names - known)

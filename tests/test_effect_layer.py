@@ -48,3 +48,16 @@ def test_every_kernel_parameter_names_a_declared_field_or_a_model_constant():
         for a in k.adj.args:
             names = set(k.scour_structs[a.label].vars) if a.label in getattr(k, "scour_structs", {}) else {a.label}
             assert names <= known, (k.key, names - known)
+
+
+def test_plans_that_differ_in_one_effect_compile_to_different_modules():
+    """Warp loads a compiled module by its hash. The effects' terms are closures over plan flags; with generic
+    (typing.Any) arguments their flags did not reach the hash, and the rates pass of a two-phase plan with the
+    interface viscosity was loaded from the cache of the plan without it (its viscous branch missing)."""
+    import dataclasses
+
+    plan = resolve(load_scene("erodible_dambreak2d"))[0]
+    other = dataclasses.replace(plan, interface_viscosity=False)
+    for name in ("rates", "stress"):
+        a, b = getattr(make_passes(plan), name), getattr(make_passes(other), name)
+        assert a.module.get_module_hash() != b.module.get_module_hash(), name

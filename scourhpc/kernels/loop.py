@@ -54,6 +54,29 @@ def cells_for(ctx: Any) -> Any:
     return cells
 
 
+def chain(terms: list, ctx: Any, pair: Any, acc: Any) -> Any:
+    """One wp.func (j, c, p, a) -> a applying the pair terms in order (the identity for none). Each is a closure
+    variable of the next link, not a wp.static over a list index: Warp's module hash sees functions referenced
+    so, but not those an index of an unrolled loop selects (the kernel of one plan was loaded for another)."""
+
+    @wp.func
+    def none(j: int, c: ctx, p: pair, a: acc) -> acc:
+        return a
+
+    f = none
+    for g in terms:
+        f = _then(f, g, ctx, pair, acc)
+    return f
+
+
+def _then(f: Any, g: Any, ctx: Any, pair: Any, acc: Any) -> Any:
+    @wp.func
+    def then(j: int, c: ctx, p: pair, a: acc) -> acc:
+        return g(j, c, p, f(j, c, p, a))
+
+    return then
+
+
 def make_image(periodic: bool) -> Any:
     """wp.func image(xij, grid): the nearest image of xij along a periodic x (static switch), else xij."""
 

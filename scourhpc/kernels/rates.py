@@ -20,7 +20,7 @@ from scourhpc.effects.layer import PassTypes
 from scourhpc.effects.registry import field_set
 from scourhpc.effects.viscosity import unpack
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import cells_for, context_struct, make_image, neighbour_loop
+from scourhpc.kernels.loop import cells_for, chain, context_struct, make_image, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
 from scourhpc.plan import Plan
 
@@ -75,7 +75,8 @@ def make_rates(plan: Plan, opts: dict) -> Any:
     image = make_image(plan.periodic_x)
 
     t = PassTypes(ctx=RateCtx, pair=RatePair, acc=RateAcc)
-    terms = [make(plan, t) for make in field_set(plan).rate_terms]  # the declared effects' terms, registry order
+    # the declared effects' terms, in registry order
+    terms = chain([make(plan, t) for make in field_set(plan).rate_terms], RateCtx, RatePair, RateAcc)
 
     @wp.func
     def rate_pair(j: int, c: RateCtx, a: RateAcc) -> RateAcc:
@@ -99,8 +100,7 @@ def make_rates(plan: Plan, opts: dict) -> Any:
             if wp.static(YIELD):  # two plugs: their relative motion is no strain (section 3.4.3; see rates)
                 if c.plug_i > 0.0:  # only a plug reads its neighbour's flag
                     p.rigid = c.plug_i * p.jt[2] * (1.0 - c.yielded[j])
-            for k in range(wp.static(len(terms))):
-                a = wp.static(terms[k])(j, c, p, a)
+            a = terms(j, c, p, a)
         return a
 
     loop = neighbour_loop(rate_pair, RateCtx, RateAcc, plan.periodic_x)

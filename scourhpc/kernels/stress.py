@@ -19,7 +19,7 @@ from scourhpc.effects.rheology import capped_viscosity, hbp_viscosity
 from scourhpc.effects.viscosity import pack_a, pack_b, second_invariant, strain_rate
 from scourhpc.effects.yield_dp import holding_stress, is_unheld, is_yielded, yield_strength
 from scourhpc.kernels.interactions import PhaseRow, Sim
-from scourhpc.kernels.loop import cells_for, context_struct, make_image, make_struct, neighbour_loop
+from scourhpc.kernels.loop import cells_for, chain, context_struct, make_image, make_struct, neighbour_loop
 from scourhpc.kernels.neighbours import Grid
 from scourhpc.plan import Plan
 
@@ -33,6 +33,49 @@ StressCtx = context_struct(
     jtab=wp.array(dtype=wp.vec4),
     yielded=wp.array(dtype=float))  # the neighbours' flags of the last decision
 cells = cells_for(StressCtx)
+
+
+def chain_viscosity(terms: list, acc: Any) -> Any:
+    """One wp.func (mu_s, y, nu_t, rho_i, row, a) -> mu_s applying the viscosity terms in order (loop.chain)."""
+
+    @wp.func
+    def none(mu_s: float, y: float, nu_t: float, rho_i: float, row: PhaseRow, a: acc) -> float:
+        return mu_s
+
+    f = none
+    for g in terms:
+        f = _then_viscosity(f, g, acc)
+    return f
+
+
+def _then_viscosity(f: Any, g: Any, acc: Any) -> Any:
+    @wp.func
+    def then(mu_s: float, y: float, nu_t: float, rho_i: float, row: PhaseRow, a: acc) -> float:
+        return g(f(mu_s, y, nu_t, rho_i, row, a), y, nu_t, rho_i, row, a)
+
+    return then
+
+
+def chain_store(terms: list, out: Any, acc: Any) -> Any:
+    """One wp.func (i, out, a) running the store terms in order (loop.chain)."""
+
+    @wp.func
+    def none(i: int, o: out, a: acc):
+        pass
+
+    f = none
+    for g in terms:
+        f = _then_store(f, g, out, acc)
+    return f
+
+
+def _then_store(f: Any, g: Any, out: Any, acc: Any) -> Any:
+    @wp.func
+    def then(i: int, o: out, a: acc):
+        f(i, o, a)
+        g(i, o, a)
+
+    return then
 
 
 @wp.struct
@@ -66,9 +109,9 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
             out_fields.update({w: dtypes[w] for w in d.writes})
     Out = make_struct("StressOut", {k: wp.array(dtype=v) for k, v in out_fields.items()})
     types = PassTypes(ctx=StressCtx, pair=StressPair, acc=Acc, row=PhaseRow, out=Out)
-    pairs = [t.pair(types) for t in terms if t.pair is not None]
-    viscosities = [t.viscosity(types) for t in terms if t.viscosity is not None]
-    stores = [t.store(types) for t in terms if t.store is not None]
+    pairs = chain([t.pair(types) for t in terms if t.pair is not None], StressCtx, StressPair, Acc)
+    viscosity = chain_viscosity([t.viscosity(types) for t in terms if t.viscosity is not None], Acc)
+    store = chain_store([t.store(types) for t in terms if t.store is not None], Out, Acc)
 
     @wp.func
     def grad_pair(j: int, c: StressCtx, a: Acc):
@@ -84,9 +127,7 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
             p.ph_j = c.phase[j]
             p.jt = c.jtab[p.ph_j]
             p.vol_j = p.jt[0] / pj[3]
-            if wp.static(len(pairs) > 0):
-                for k in range(wp.static(len(pairs))):
-                    a = wp.static(pairs[k])(j, c, p, a)
+            a = pairs(j, c, p, a)
             if wp.static(YIELD):  # j moves (not a wall, not un-yielded sediment) and takes i's stress
                 mv = (1.0 - p.jt[3]) * (1.0 - p.jt[2] * (1.0 - c.yielded[j]))
                 if wp.static(IFV):  # across phases the interface pair carries the harmonic-mean viscosity
@@ -148,9 +189,7 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
                                is_unheld(tau_y, holding_stress(rho_i, a_i, sim.hold_len)))
                     if wp.static(ITR):
                         y = wp.max(y, is_dragged(tau_y, tau_if_i))
-            if wp.static(len(viscosities) > 0):
-                for k in range(wp.static(len(viscosities))):
-                    mu_s = wp.static(viscosities[k])(mu_s, y, nu_t, rho_i, row, a)
+            mu_s = viscosity(mu_s, y, nu_t, rho_i, row, a)
             mu = row.sed * mu_s + (1.0 - row.sed) * mu
             yld = row.sed * y + (1.0 - row.sed)
         return mu, yld
@@ -195,9 +234,7 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
         out.nu_dt[i] = moving * mu / p4[3]
         out.mu_eff[i] = mu
         out.yield_next[i] = yld
-        if wp.static(len(stores) > 0):
-            for k in range(wp.static(len(stores))):
-                wp.static(stores[k])(i, out, a)
+        store(i, out, a)
 
     stress.scour_structs = {"out": Out}
     return stress

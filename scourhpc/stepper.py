@@ -162,7 +162,7 @@ class Stepper:
         from the host (one read); without it, select_dt takes it on the device with no host read (returns nan)."""
         m, st = self.model, state
         self.neighbours(st, cells)
-        self.evaluate(st, cells, False)  # the predictor's evaluation keeps the yield flags (kernels/interactions.py)
+        self.evaluate(st, cells, False)  # the predictor's evaluation keeps the yield flags (kernels/stress.py)
         if choose_dt is None:
             with self.timer("dt"):
                 n_nu = self._max_force(st)

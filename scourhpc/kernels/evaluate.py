@@ -1,45 +1,41 @@
-"""One evaluation of the rates on explicit state: wall ghosts, stress, the yield-flag buffer swap, rates, plug
-anchor and plug velocity. The caller passes its own state and cells (the overlap band passes a sub-problem's) and
-its timer; `after(name)` runs after each pass (the MPI exchange mode copies the stress outputs from their owners
-in after("stress"))."""
+"""One evaluation of the rates: the passes of the plan in order (kernels/passes.py), each launched with its
+arguments bound by name to the State, the Model and the cell list."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
-import warp as wp
+from scourhpc.kernels.passes import launch
 
 
-def evaluate(model, state, cells, timer, decide_yield: bool,
+def evaluate(model: Any, state: Any, cells: Any, timer: Any, decide_yield: bool,
              after: Callable[[str], None] | None = None) -> None:
-    m, st, c = model, state, cells
-    dev = m.device
-    if m.passes.wall_ghosts is not None:
+    """wall_ghosts, stress (then the yield flags' buffer swap), rates, plug_anchor (then the path lengths' swap),
+    plug_velocity; `after(name)` after each pass that ran (the MPI exchange mode copies the stress outputs to the
+    halos in after("stress")). The plug passes are timed with the rates pass, in one block: their after() calls
+    follow that block."""
+    p, st, dev = model.passes, state, model.device
+    src = (st, model, cells)
+    if p.wall_ghosts is not None:
         with timer("wall_ghosts"):
-            wp.launch(m.passes.wall_ghosts, st.n, inputs=[st.pos, st.vel, st.phase, st.mirror, c.starts, m.grid,
-                                                         m.sim, m.rows], outputs=[st.uvisc, st.rhod], device=dev)
+            launch(p.wall_ghosts, st.n, *src, device=dev)
         if after is not None:
             after("wall_ghosts")
-    if m.passes.stress is not None:
+    if p.stress is not None:
         with timer("stress"):
-            wp.launch(m.passes.stress, st.n, inputs=[st.pos, st.vel, st.uvisc, st.phase, c.starts, m.grid, m.sim,
-                                                    m.rows, m.jtab, st.yielded],
-                      outputs=[st.tau_a, st.tau_b, st.nu_dt, st.yield_next, st.conc, st.mu_eff, st.acc,
-                               st.tau_if, int(decide_yield)], device=dev)
+            launch(p.stress, st.n, *src, device=dev, decide=int(decide_yield))
         st.yielded, st.yield_next = st.yield_next, st.yielded
         if after is not None:
             after("stress")
-    with timer("rates"):
-        wp.launch(m.passes.rates, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                               m.jtab, st.tau_a, st.tau_b, st.yielded, st.uvisc, st.mu_eff],
-                  outputs=[st.acc, st.drho, st.tau_if], device=dev)
-        if m.passes.plug_velocity is not None:
-            wp.launch(m.passes.plug_anchor, st.n, inputs=[st.pos, st.phase, c.starts, m.grid, m.sim, m.rows,
-                                                         st.yielded, st.anchor], outputs=[st.anchor_next],
-                      device=dev)
+    ran = ["rates"]
+    with timer("rates"):  # one timed block, the plug passes in it (a timer entered once per evaluation)
+        launch(p.rates, st.n, *src, device=dev)
+        if p.plug_velocity is not None:
+            launch(p.plug_anchor, st.n, *src, device=dev)
             st.anchor, st.anchor_next = st.anchor_next, st.anchor
-            wp.launch(m.passes.plug_velocity, st.n, inputs=[st.pos, st.vel, st.phase, c.starts, m.grid, m.sim,
-                                                           m.rows, st.yielded, st.anchor], outputs=[st.uvisc],
-                      device=dev)
+            launch(p.plug_velocity, st.n, *src, device=dev)
+            ran += ["plug_anchor", "plug_velocity"]
     if after is not None:
-        after("rates")
+        for name in ran:
+            after(name)

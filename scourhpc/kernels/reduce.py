@@ -8,7 +8,7 @@ from __future__ import annotations
 import warp as wp
 
 from scourhpc.kernels import FORWARD_ONLY
-from scourhpc.kernels.interactions import PhaseRow
+from scourhpc.kernels.rows import PhaseRow
 
 wp.set_module_options(FORWARD_ONLY)
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 import warp as wp
 
 from scourhpc.kernels import FORWARD_ONLY
-from scourhpc.kernels.interactions import PhaseRow, Sim
 from scourhpc.kernels.neighbours import Grid
+from scourhpc.kernels.rows import PhaseRow, Sim
 from scourhpc.kernels.sampling import point_sums
 
 wp.set_module_options(FORWARD_ONLY)

@@ -11,7 +11,6 @@ import warp as wp
 
 from scourhpc.kernels.neighbours import gather
 from scourhpc.parallel import decomp
-from scourhpc.parallel.fields import POST_STRESS_FIELDS, REFRESH_FIELDS
 from scourhpc.parallel.kernels import compact_index, flag_total, invert, near_slab, scatter
 from scourhpc.parallel.migration import TAG_BASE
 
@@ -150,17 +149,17 @@ class Halos:
     def _after_stress(self) -> None:
         """Halo copies of what the stress pass wrote: the rates pass reads tau (and yield flags) of neighbours,
         and halo values computed here would miss the neighbours beyond the halo."""
-        st = self.state
-        fields = tuple(f for f in POST_STRESS_FIELDS
-                       if isinstance(getattr(st, f, None), wp.array) and getattr(st, f).shape[0] == st.capacity)
-        self._transfer(fields, self._send_sorted, self._scatter)
+        # stress-pass outputs that a later pass reads of neighbours, as the plan's effects declare them
+        self._transfer(self.model.fields.post_stress, self._send_sorted, self._scatter)
 
     def _refresh(self) -> None:
-        """Halo copies of what the step changed in the owners' state (REFRESH_FIELDS; the halo build sent the
-        rest)."""
+        """Halo copies of what the step changed in the owners' state (model.fields.refresh; the halo build sent
+        the rest)."""
         self._transfer(self._refresh_fields, self._send_sorted, self._scatter)
 
     @property
     def _refresh_fields(self) -> tuple[str, ...]:
-        """REFRESH_FIELDS, and the plugs' path lengths, which each evaluation relaxes (effects/plug_anchor.py)."""
-        return REFRESH_FIELDS + (("anchor",) if self.state.plugs else ())
+        """What a step changes before neighbours read it again, as the plan's effects declare it: positions and
+        densities, velocities and pressures, the yield flags, the predictor's accelerations (read by the
+        corrector's yield decision) and the plugs' path lengths (relaxed each evaluation)."""
+        return self.model.fields.refresh

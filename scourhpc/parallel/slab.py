@@ -6,7 +6,7 @@ then sorts owned + halo together by (cell, id); a `ghost` flag, permuted with th
 ("expanded"). The serial step (stepper.py) runs unchanged; this strategy fills its hooks:
 
   neighbours    halo build (every State field but posd) + (cell, id) sort (halos.py)
-  evaluate      halo refresh (REFRESH_FIELDS) when a predictor ran since the last evaluation, then the serial
+  evaluate      halo refresh (model.fields.refresh) when a predictor ran since the last evaluation, then the serial
                 evaluation (kernels/evaluate.py). Halo values that a pass computes and a later pass reads from
                 neighbours (tau, yield flags, ...) are made exact in one of two ways (config.py, SCOURHPC_HALO_MODE):
                   exchange  2h halos; the stress outputs are copied from their owners between the stress and

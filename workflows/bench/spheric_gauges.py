@@ -44,8 +44,8 @@ def main() -> None:
         k = int(np.nanargmax(h))
         print(f"| {g} | {h[k]:.3f} | {t[k]:.2f} | {h[-1]:.3f} | {int(np.sum(h > 0.9))} |")
     tw = ds.wall_time.values
-    print("| sensor | wall raw peak [Pa] | at t [s] | wall 5 ms peak [Pa] | Shepard probe peak [Pa] | wall mean 2-5 s | "
-          "probe mean 2-5 s |")
+    print("| sensor | wall raw peak [Pa] | at t [s] | wall 5 ms peak [Pa] | Shepard probe peak [Pa] | "
+          "wall mean 2-5 s | probe mean 2-5 s |")
     print("|---|---|---|---|---|---|---|")
     first = (tw < 1.0)
     for s in ds.wall_probe.values:

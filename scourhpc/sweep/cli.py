@@ -66,9 +66,9 @@ def _x_grid(args: argparse.Namespace, paths: list[str]) -> np.ndarray | None:
         if not args.x_step > 0:
             raise SweepError("--x-step must be positive")
         # uniform grid over the union of the members' x ranges
-        from scourhpc.sweep.collect import _member_dirs
+        from scourhpc.sweep.runs import member_dirs
 
-        dirs, _ = _member_dirs([Path(p) for p in paths])
+        dirs, _ = member_dirs([Path(p) for p in paths])
         lo, hi = np.inf, -np.inf
         import xarray as xr
 

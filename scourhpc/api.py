@@ -1,11 +1,11 @@
 """The Python API: load a scene, change it, run it (in this process or under mpiexec), read what it wrote. The
 `scourhpc run` command is a thin layer over these functions.
 
-    import scourhpc
+    from scourhpc import api
 
-    scene = scourhpc.load("dambreak2d", {"scene.dx": 0.02}, end_time=0.05)   # a built-in name or a TOML path
-    scene = scourhpc.change(scene, {"output.gauge_interval": 0.005})          # --set style, validated again
-    run = scourhpc.run(scene, "runs/notebook", device="cpu", overwrite=True)  # ranks=2: under mpiexec
+    scene = api.load("dambreak2d", {"scene.dx": 0.02}, end_time=0.05)   # a built-in name or a TOML path
+    scene = api.change(scene, {"output.gauge_interval": 0.005})          # --set style, validated again
+    run = api.run(scene, "runs/notebook", device="cpu", overwrite=True)  # ranks=2: under mpiexec
     run.status, run.dir                    # "completed", Path("runs/notebook")
     run.gauges().water_level               # gauges.nc as an xarray Dataset
     run.snapshot()["position"]             # the last particle snapshot (numpy arrays, attributes too)
@@ -154,7 +154,7 @@ def _run_mpi(scene: Scene, out, device: str, ranks: int, resume, overwrite: bool
     raw = resolved_raw(scene)
     if not _holds_every_edit(scene):
         raise ValueError("ranks > 1: the scene has attribute edits that its TOML (scene.raw) does not hold, and "
-                         "the ranks read the TOML; make them with scourhpc.change(scene, {...}) instead")
+                         "the ranks read the TOML; make them with api.change(scene, {...}) instead")
     launcher = mpiexec or os.environ.get("SCOURHPC_MPIEXEC") or _default_mpiexec()
     dest = Path(out) if out else (Path(resume) if resume and Path(resume).is_dir()
                                   else Path(f"runs/{scene.name}-{time.strftime('%Y%m%d-%H%M%S')}"))

@@ -18,7 +18,7 @@ the sensor's diameter, spacing <= dx/2, equal weights: the mean over the sensor'
 sum <= 1e-3, as for probes) reads 0 Pa, so a sensor half in air reads the mean over its wet and dry parts.
 
 Filter. The companion trace is a centred moving average over `filter_window` of the sensor's own raw samples (a
-window truncated at the ends of the record), computed on the host when gauges.nc is written."""
+window truncated at the ends of the record), computed on the host when gauges.nc is written (io/filters.py)."""
 
 from __future__ import annotations
 
@@ -68,21 +68,6 @@ def face_pressure(sums: np.ndarray, rho0: float, gravity, normal, offset: float)
     fluid = s[..., 0] + s[..., 1]
     head = -rho0 * offset * float(np.dot(np.asarray(gravity, np.float64), np.asarray(normal, np.float64)))
     return np.where(fluid > WET, s[..., 3] / np.maximum(fluid, 1e-30) + head, 0.0)
-
-
-def moving_average(t: np.ndarray, y: np.ndarray, window: float) -> np.ndarray:
-    """Centred moving average of y(t) over |t' - t| <= window / 2, NaN samples skipped (NaN where none)."""
-    t = np.asarray(t, np.float64)
-    y = np.asarray(y, np.float64)
-    ok = np.isfinite(y)
-    cs = np.concatenate([[0.0], np.cumsum(np.where(ok, y, 0.0))])
-    cn = np.concatenate([[0], np.cumsum(ok)])
-    eps = 1e-9 * max(window, 1e-30)
-    lo = np.searchsorted(t, t - 0.5 * window - eps, "left")
-    hi = np.searchsorted(t, t + 0.5 * window + eps, "right")
-    cnt = cn[hi] - cn[lo]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(cnt > 0, (cs[hi] - cs[lo]) / np.maximum(cnt, 1), np.nan)
 
 
 class WallSensors:

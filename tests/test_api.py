@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-import scourhpc
+from scourhpc import api
 from scourhpc.scene import SceneError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,17 +36,17 @@ def test_readme_example_runs(tmp_path, monkeypatch, capsys):
 
 
 def test_change_refuses_bad_keys_and_values():
-    scene = scourhpc.load("dambreak2d", ["scene.dx=0.005"])
+    scene = api.load("dambreak2d", ["scene.dx=0.005"])
     with pytest.raises(SceneError):
-        scourhpc.change(scene, {"scene.dx": -1.0})
-    assert scourhpc.change(scene, {"scene.end_time": 0.5}).end_time == 0.5
+        api.change(scene, {"scene.dx": -1.0})
+    assert api.change(scene, {"scene.end_time": 0.5}).end_time == 0.5
     assert scene.end_time != 0.5  # change() returns a new scene
 
 
 def test_end_time_as_the_cli_gives_it():
     with pytest.raises(SceneError, match="must be > 0"):
-        scourhpc.load("dambreak2d", end_time=0.0)
-    assert scourhpc.load("dambreak2d", end_time=0.03).end_time == 0.03
+        api.load("dambreak2d", end_time=0.0)
+    assert api.load("dambreak2d", end_time=0.03).end_time == 0.03
 
 
 def _mpi_ready() -> bool:
@@ -64,10 +64,10 @@ def test_ranks_launch_mpiexec_and_match_one_rank(tmp_path):
     the rounding of sums taken in another order (one process sorts by cell, the slabs by (cell, id))."""
     import numpy as np
 
-    scene = scourhpc.change(scourhpc.load("dambreak2d", {"scene.dx": 0.005}, end_time=0.004),
+    scene = api.change(api.load("dambreak2d", {"scene.dx": 0.005}, end_time=0.004),
                             {"output.snapshot_interval": 0.004})
-    one = scourhpc.run(scene, tmp_path / "one", device="cpu")
-    two = scourhpc.run(scene, tmp_path / "two", device="cpu", ranks=2)
+    one = api.run(scene, tmp_path / "one", device="cpu")
+    two = api.run(scene, tmp_path / "two", device="cpu", ranks=2)
     assert two.status == "completed" and two.info["ranks"] == 2 and two.exit_code == 0
     a, b = one.snapshot(), two.snapshot()
     assert a["step"] == b["step"]
@@ -76,7 +76,7 @@ def test_ranks_launch_mpiexec_and_match_one_rank(tmp_path):
         scale = np.max(np.abs(a[f]))
         assert np.max(np.abs(a[f][ka] - b[f][kb])) <= 1e-5 * scale, (f, np.max(np.abs(a[f][ka] - b[f][kb])), scale)
     with pytest.raises(SceneError, match="not empty"):
-        scourhpc.run(scene, tmp_path / "two", device="cpu", ranks=2)  # bad input under mpiexec: SceneError
+        api.run(scene, tmp_path / "two", device="cpu", ranks=2)  # bad input under mpiexec: SceneError
     scene.courant = 0.1  # an edit the ranks would not see
     with pytest.raises(ValueError, match="attribute edits"):
-        scourhpc.run(scene, tmp_path / "three", device="cpu", ranks=2)
+        api.run(scene, tmp_path / "three", device="cpu", ranks=2)

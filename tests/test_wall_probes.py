@@ -15,9 +15,10 @@ import pytest
 import xarray as xr
 
 from scourhpc.io import GaugeWriter
+from scourhpc.io.filters import moving_average
 from scourhpc.recorders import OutputSchedule
 from scourhpc.scene import SceneError, WallProbe, apply_overrides, load_scene_dict, validate
-from scourhpc.wallprobes import face_pressure, moving_average, sensor_points
+from scourhpc.wallprobes import face_pressure, sensor_points
 
 ROOT = Path(__file__).resolve().parents[1]
 RHO, G = 1000.0, 9.81

@@ -11,6 +11,7 @@ import numpy as np
 import xarray as xr
 
 from scourhpc.io._netcdf import check_names, global_attrs, utc_now, write_dataset
+from scourhpc.io.filters import moving_average
 
 _HORIZONTAL = ("gauge_x", "gauge_y")
 _PROBE_AXES = ("probe_x", "probe_y", "probe_z")
@@ -115,7 +116,6 @@ class GaugeWriter:
         self._wall_p.extend(press.copy())
 
     def _wall_vars(self, coords: dict[str, Any], data_vars: dict[str, Any]) -> None:
-        from scourhpc.wallprobes import moving_average
 
         w = self.walls
         t = np.asarray(self._wall_time, np.float64)

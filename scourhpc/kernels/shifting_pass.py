@@ -25,7 +25,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import warp as wp
@@ -35,13 +35,12 @@ from scourhpc.effects.kernel import wendland_f, wendland_w
 from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, shift_coef, shift_vector
 from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.loop import cells_for, context_struct, make_image, neighbour_loop
-from scourhpc.kernels.neighbours import Grid, wrap_x
+from scourhpc.kernels.neighbours import CellList, Grid, wrap_x
 from scourhpc.kernels.reduce import REDUCE_THREADS
 from scourhpc.kernels.rows import PhaseRow, Sim
 
-if TYPE_CHECKING:
-    from scourhpc.kernels.neighbours import CellList
-    from scourhpc.model import Model, State
+# the pass takes a Model and a State (model.py) by duck typing: kernels sit below the model they are compiled for
+Model = State = Any
 
 
 # pass 2 reads pass 1's grad C and free-surface flags of the neighbours

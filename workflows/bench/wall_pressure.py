@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from scourhpc.wallprobes import moving_average
+from scourhpc.io.filters import moving_average
 
 H, RHO, G = 0.3, 1000.0, 9.81
 T_SCALE = math.sqrt(H / G)  # t = T sqrt(H / g)

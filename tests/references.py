@@ -32,12 +32,21 @@ def front_errors(T: np.ndarray, Z: np.ndarray, t_max: float, max_shift: float = 
 def block_mass(scene) -> dict[str, float | None]:
     """Mass of each phase as the scene declares it: rho0 times the volume of the phase's fluid boxes, independent of
     the particle count; None for a phase with a block its lattice cannot fill exactly (a sphere, or a side that is
-    not a whole number of dx)."""
+    not a whole number of dx) or a block that overlaps another (the builder gives the shared lattice points to one
+    of them)."""
     rho0 = {p.name: p.rho0 for p in scene.phases}
     out: dict[str, float | None] = {}
-    for b in scene.fluid:
-        sides = np.subtract(b.max, b.min)[: scene.dim] if b.shape == "box" else np.array([np.nan])
+    dim = scene.dim
+    blocks = list(scene.fluid)
+    for k, b in enumerate(blocks):
+        sides = np.subtract(b.max, b.min)[:dim] if b.shape == "box" else np.array([np.nan])
         exact = bool(np.all(np.abs(sides / scene.dx - np.round(sides / scene.dx)) < 1e-9))
+        for m, o in enumerate(blocks):
+            if m == k or not exact:
+                continue
+            # a block of another shape may reach into this one: not exact (conservative)
+            if o.shape != "box" or np.all(np.minimum(b.max, o.max)[:dim] - np.maximum(b.min, o.min)[:dim] > 1e-9):
+                exact = False
         prev = out.get(b.phase, 0.0)
         out[b.phase] = None if prev is None or not exact else prev + rho0[b.phase] * float(np.prod(sides))
     return out

@@ -115,8 +115,12 @@ def build_table(scene: Scene) -> PhaseTable:
             cols["porosity"][k] = 0.0
             continue
         lw = liquid.index
-        cols["b_pore"][k], cols["gamma_pore"][k], cols["mu_liquid"][k] = cols["B"][lw], cols["gamma"][lw], \
-            cols["mu"][lw]
+        cols["gamma_pore"][k], cols["mu_liquid"][k] = cols["gamma"][lw], cols["mu"][lw]
+        if p.wets_to:
+            cols["wet_phase"][k] = scene.phase(p.wets_to).index
+        if not p.saturated:  # drained: no pore water, so no pore pressure (b_pore = 0) and no seepage
+            continue
+        cols["b_pore"][k] = cols["B"][lw]
         if scene.physics.sediment.get("seepage") and g > 0:
             kc = p.permeability or permeability_from_d50(p.d50, p.porosity, liquid.rho0, g, liquid.viscosity)
             cols["darcy"][k] = darcy_k(p.porosity, liquid.rho0, g, kc)

@@ -32,6 +32,7 @@ class Plan:
     gradient_correction: bool = False  # velocity gradient of eq. 3.12 corrected by the kernel moment matrix
     interface_viscosity: bool = False  # harmonic-mean viscosity for pairs of two phases (effects/interface_viscosity)
     mirror_boundary: bool = False  # walls take the fluid pressure at their mirror points (effects/mirror_boundary)
+    wetting: bool = False  # drained sediment becomes saturated where liquid reaches it (effects/wetting.py)
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -118,6 +119,14 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
         effects.append(Effect("interface_traction", "interface_traction", "implied by interface_viscosity with the "
                               "yield criterion: the other phase's traction on a surface particle against tau_y "
                               "(eq. 3.21)", {}))
+    drained = [p for p in scene.phases if p.kind == "sediment" and not p.saturated]
+    wetting = any(p.wets_to for p in drained) and ph.viscosity == "laminar"
+    if drained:
+        effects.append(Effect("drained", "wetting", "declared saturated = false for " + ", ".join(
+            p.name for p in drained) + ": no pore water, p_pw = 0 (eq. 3.31: the skeleton carries the load)", {}))
+    if wetting:
+        effects.append(Effect("wetting", "wetting", "declared wets_to: a drained particle becomes " + ", ".join(
+            f"{p.wets_to} ({p.name})" for p in drained if p.wets_to) + " once liquid is within its support", {}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
     plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),
@@ -128,7 +137,7 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
                 periodic_x=periodic, background_pressure=ph.background_pressure > 0.0,
                 gradient_correction=ph.gradient_correction, interface_viscosity=ph.interface_viscosity,
-                mirror_boundary=mdbc)
+                mirror_boundary=mdbc, wetting=wetting)
     return plan, effects
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from scourhpc.effects.wetting import wet_phases
 from scourhpc.kernels.integrate import corrector, predictor
 from scourhpc.kernels.reduce import DT_CODES, REDUCE_THREADS, max_force, select_dt
 
@@ -183,6 +184,9 @@ class Stepper:
         self.evaluate(st, cells, True)
         with self.timer("integrate"):
             wp.launch(corrector, st.n, inputs=args, device=self.device)
+        if m.plan.wetting:  # effects/wetting.py: drained sediment reached by the liquid becomes saturated
+            with self.timer("wetting"):
+                wp.launch(wet_phases, st.n, inputs=[st.phase, m.rows, st.wet], device=self.device)
         return dt
 
     def step(self, state, cells, choose_dt) -> float:

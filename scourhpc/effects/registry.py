@@ -14,6 +14,7 @@ from scourhpc.effects import (
     seepage,
     suspension,
     viscosity,
+    wetting,
     yield_dp,
 )
 from scourhpc.effects.layer import Declaration, FieldSet
@@ -30,6 +31,7 @@ DECLARATIONS: tuple[Declaration, ...] = (
     interface_traction.DECLARATION,
     suspension.DECLARATION,
     plug_anchor.DECLARATION,
+    wetting.DECLARATION,
 )
 
 

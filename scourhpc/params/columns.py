@@ -43,6 +43,8 @@ COLUMNS: list[Column] = [
            key="max_viscosity", eq="eq. 3.35"),
     Column("porosity", "porosity", float, 0.0, "n_r: the solids fraction of eq. 3.40 (0 for a dry scene)",
            key="porosity", eq="eq. 3.40"),
+    Column("wet_phase", "wet_phase", int, -1, "the saturated phase a drained sediment row becomes when wetted; -1 = "
+           "none (effects/wetting.py)"),
 ]
 
 ROW_FIELDS: list[Column] = [c for c in COLUMNS if c.row]  # the PhaseRow struct, in order

@@ -48,4 +48,11 @@ PHASE: list[Param] = [
           Range(0.0, VAND_MAX, lo_open=True,
                 say=f"must lie in (0, {VAND_MAX}], the validity range of Vand's law (eq. 3.42)"),
           column="c_threshold", only="sediment", eq="eq. 3.42"),
+    Param("phases.*.saturated", bool, True, "", "false: drained sand above the water table, no pore water: p_pw = 0 "
+          "(the skeleton carries the whole load, eq. 3.31 with p_pw = 0) and no Darcy seepage "
+          "(effects/wetting.py)", "Phase.saturated", column="b_pore, darcy", only="sediment", sweep=False,
+          eq="eqs. 3.31-3.33"),
+    Param("phases.*.wets_to", str, "", "", "the saturated sediment phase a particle of this drained phase becomes "
+          "once liquid reaches its kernel support (same rho0, c0, gamma); \"\" = stays drained",
+          "Phase.wets_to", column="wet_phase", only="sediment", sweep=False),
 ]

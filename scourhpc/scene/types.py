@@ -35,6 +35,8 @@ class Phase:
     suspension_threshold: float = _default("suspension_threshold")
     yield_stress: float | None = _default("yield_stress")
     yield_fit: str = _default("yield_fit")
+    saturated: bool = _default("saturated")
+    wets_to: str = _default("wets_to")
 
 
 @dataclass

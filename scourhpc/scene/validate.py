@@ -40,7 +40,31 @@ def _phases(top: Table) -> list[Phase]:
         ph = Phase(name=pname, index=i, **_fields(t, {}, kind))
         t.done(kind)
         phases.append(ph)
+    _wetting(phases)
     return phases
+
+
+def _wetting(phases: list[Phase]) -> None:
+    """A drained phase's `wets_to` names a saturated sediment phase that a wetted particle can become without a
+    jump: the same mass (rho0) and equation of state (c0, gamma)."""
+    by = {p.name: p for p in phases}
+    for p in phases:
+        if p.kind != "sediment" or not p.wets_to:
+            continue
+        w = by.get(p.wets_to)
+        if p.saturated:
+            raise SceneError(f"phases.{p.name}.wets_to: a saturated phase does not wet; set phases.{p.name}.saturated"
+                             " = false (drained sand) or remove wets_to")
+        if w is None or w.kind != "sediment" or not w.saturated:
+            names = [q.name for q in phases if q.kind == "sediment" and q.saturated]
+            known = ", ".join(names) or "none"
+            raise SceneError(f"phases.{p.name}.wets_to = '{p.wets_to}': not a saturated sediment phase"
+                             f"{did_you_mean(p.wets_to, names)}; saturated sediment phases: {known}")
+        for key in ("rho0", "c0", "gamma"):
+            if getattr(p, key) != getattr(w, key):
+                raise SceneError(f"phases.{p.name}.{key} = {getattr(p, key)} differs from phases.{w.name}.{key} = "
+                                 f"{getattr(w, key)}: a particle keeps its mass and pressure when it wets, so give "
+                                 "both phases the same value")
 
 
 def _physics(top: Table, phases: list[Phase], has_sed: bool) -> Physics:
@@ -62,6 +86,9 @@ def _physics(top: Table, phases: list[Phase], has_sed: bool) -> Physics:
                              "or a d50 (m); give one, or set physics.seepage = false")
     if has_sed and (sed["rheology"] or sed["yield"]) and physics.viscosity != "laminar":
         raise SceneError("physics.viscosity: the sediment rheology needs the stress form; set it to \"laminar\"")
+    if any(p.wets_to for p in phases) and physics.viscosity != "laminar":
+        raise SceneError("phases.*.wets_to: wetting is decided in the stress pass of the stress form; set "
+                         "physics.viscosity = \"laminar\" (or remove wets_to)")
     if physics.gradient_correction and physics.viscosity != "laminar":
         raise SceneError("physics.gradient_correction = true corrects the strain rate of the stress form; it needs "
                          "physics.viscosity = \"laminar\"")

@@ -64,7 +64,12 @@ def wall_layers(scene: Scene, w) -> int:
 def wall_indices(scene: Scene, w) -> np.ndarray:
     dx, dim = scene.dx, scene.dim
     if w.type == "box":
-        return _grid([_lattice_range(w.min[a], w.max[a], dx) for a in range(dim)])
+        idx = _grid([_lattice_range(w.min[a], w.max[a], dx) for a in range(dim)])
+        if w.layers:  # a shell of that many layers: the inside of a large obstacle is never reached
+            p = (idx + 0.5) * dx
+            depth = np.minimum(p - np.asarray(w.min), np.asarray(w.max) - p).min(axis=1)
+            idx = idx[depth < w.layers * dx]
+        return idx
     t = wall_layers(scene, w) * dx
     lo = [w.min[a] - (t if f"{AXES[a]}-" in w.sides else 0.0) for a in range(dim)]
     hi = [w.max[a] + (t if f"{AXES[a]}+" in w.sides else 0.0) for a in range(dim)]

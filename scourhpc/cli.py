@@ -181,7 +181,25 @@ def summary(scene) -> list[str]:
     shape = model.grid_shape
     lines.append(f"memory       ~{mem / 2**20:.1f} MiB on the device ({bpp} B/particle + cell table "
                  f"{shape[0]}x{shape[1]}x{shape[2]})")
+    n_wall = counts.get("wall", 0)
+    lines += resolutions(scene, parts.n - n_wall, n_wall, bpp, cells.starts.capacity, lim)
     return lines
+
+
+def resolutions(scene, n_fluid: int, n_wall: int, bpp: int, cell_bytes: int, lim: dict[str, float]) -> list[str]:
+    """The same scene at 2 dx, dx, dx/2 and dx/4, scaled from the exact counts at dx: fluid and cells as dx^-dim,
+    walls (a fixed number of layers) as dx^-(dim-1), the limits of eq. 3.9 as dx (sound), dx^2 (viscous) and
+    dx^1/2 (force)."""
+    dim = scene.dim
+    power = {"sound": 1.0, "viscous": 2.0, "force": 0.5}
+    out = ["per resolution (scaled from dx; `--set scene.dx=D` for the exact count)",
+           f"  {'dx [m]':>8s} {'particles':>12s} {'memory [GiB]':>13s} {'dt [s]':>10s} {'steps':>10s}"]
+    for f in (2.0, 1.0, 0.5, 0.25):
+        n = n_fluid * f**-dim + n_wall * f ** -(dim - 1)
+        mem = (bpp * n + cell_bytes * f**-dim) / 2**30
+        dt = min(v * f ** power.get(k, 1.0) for k, v in lim.items())
+        out.append(f"  {scene.dx * f:8.4g} {n:12.4g} {mem:13.3g} {dt:10.3g} {math.ceil(scene.end_time / dt):10d}")
+    return out
 
 
 def cmd_check(args) -> int:

@@ -33,7 +33,8 @@ BLOCKS: list[Param] = [
     Param("walls[].max", list, REQUIRED, "m", "upper corner", "Wall.max", length="dim"),
     Param("walls[].sides", list, Derived("all but the top", _sides), "", "tank faces present, e.g. [\"x-\", \"y-\"]",
           "Wall.sides", sweep=False),
-    Param("walls[].layers", int, 0, "1", "particle layers; 0 = enough to cover the kernel support", "Wall.layers",
+    Param("walls[].layers", int, 0, "1", "particle layers of a tank (0 = enough to cover the kernel support); of a "
+          "box: 0 = solid, n = a shell of n layers", "Wall.layers",
           Range(0, say="must be >= 0 (0 = cover the kernel support)")),
     Param("walls[].name", str, Derived("<type><index> (index from 0)", lambda c: f"{c['type']}{c['index']}"), "",
           "name in outputs and messages", "Wall.name", sweep=False),

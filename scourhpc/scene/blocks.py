@@ -79,6 +79,11 @@ def walls_of(top: Table, ctx: dict[str, Any], sides_ok: list[str], fluid: list[B
                                      "obstacles only if you split the block: move or split fluid[{i}]")
             else:
                 for a in range(dim):
+                    # a side's wall lies over the tank's extent on the other axes: a block beside the tank (a
+                    # reservoir joining a flume) does not cross it
+                    if not all(b.min[o] < w.max[o] - 1e-9 and b.max[o] > w.min[o] + 1e-9
+                               for o in range(dim) if o != a):
+                        continue
                     lo_side, hi_side = f"{AXES[a]}-", f"{AXES[a]}+"
                     if (lo_side in w.sides and b.min[a] < w.min[a] - 1e-9) or (
                             hi_side in w.sides and b.max[a] > w.max[a] + 1e-9):

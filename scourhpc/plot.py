@@ -1,4 +1,4 @@
-"""`scourhpc plot RUN`: PNGs of a run directory (gauges, probes, profiles, a particle snapshot).
+"""`scourhpc plot RUN`: PNGs of a run directory (gauges, probes, profiles, the bed map, a particle snapshot).
 
 matplotlib (the `plot` extra) with the Agg backend: no display is needed on a cluster's login node.
 """
@@ -132,6 +132,62 @@ def plot_profiles(ds, out: Path, title: str) -> list[Path]:
     return [_save(fig, out / "profiles.png")]
 
 
+def plot_bed_map(bed, out: Path, title: str, profiles=None, gauges=None) -> list[Path]:
+    """bed_change.png (bed.nc): a plan view of the bed change at the last time (diverging colours, limits symmetric
+    about 0, in mm below 0.1 m), below it the bed of each profiles.nc section at the first and last times, and
+    the gauges' water levels."""
+    plt = _pyplot()
+    if not bed.sizes.get("time") or "bed_change" not in bed:
+        return []
+    change = np.asarray(bed["bed_change"].isel(time=-1).values, float)
+    t_last, t_first = float(bed["time"].values[-1]), float(bed["time"].values[0])
+    big = float(np.nanmax(np.abs(change))) if np.isfinite(change).any() else 0.0
+    scale, unit = (1e3, "mm") if big < 0.1 else (1.0, "m")
+    lim = max(big * scale, 1e-6)
+    show_prof = profiles is not None and profiles.sizes.get("time") and "bed_level" in profiles
+    show_gauge = gauges is not None and "water_level" in gauges and gauges["water_level"].size
+    n = 1 + bool(show_prof) + bool(show_gauge)
+    x, y = bed["x"].values, bed["y"].values
+    aspect = (y[-1] - y[0] + 1e-9) / (x[-1] - x[0] + 1e-9)
+    fig, axes = plt.subplots(n, 1, figsize=(9, 9 * min(max(aspect, 0.25), 1.0) + 3.0 * (n - 1)), squeeze=False,
+                             height_ratios=[max(2.0, 6 * min(aspect, 1.0))] + [2.5] * (n - 1))
+    ax = axes[0, 0]
+    mesh = ax.pcolormesh(x, y, change * scale, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="nearest")
+    fig.colorbar(mesh, ax=ax, label=f"bed change [{unit}] (+ deposit, - scour)")
+    if "eroded_volume" in bed and "deposited_volume" in bed:
+        ev, dv = float(bed["eroded_volume"].values[-1]), float(bed["deposited_volume"].values[-1])
+        ax.text(0.01, 0.98, f"eroded {ev:.3g} m3, deposited {dv:.3g} m3", transform=ax.transAxes, va="top",
+                fontsize=7, bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
+    ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal",
+           title=f"{title}: bed change t = {t_first:.3g} s to {t_last:.3g} s")
+    k = 1
+    if show_prof:
+        ax = axes[k, 0]
+        secs = profiles["section"].values if "section" in profiles.coords else [None]
+        for j, sec in enumerate(secs):
+            c = f"C{j % 10}"
+            lab = "" if sec is None else f"{sec}: "
+            b = profiles["bed_level"].isel(section=j) if "section" in profiles["bed_level"].dims else \
+                profiles["bed_level"]
+            tp = profiles["time"].values
+            ax.plot(profiles["x"].values, b.isel(time=0).values, color=c, ls=":",
+                    label=f"{lab}t = {float(tp[0]):.3g} s")
+            ax.plot(profiles["x"].values, b.isel(time=-1).values, color=c, label=f"{lab}t = {float(tp[-1]):.3g} s")
+        ax.set(xlabel="x [m]", ylabel="bed level [m]", title="bed along the profile sections")
+        ax.legend(fontsize=6, ncol=2, loc="best")
+        ax.grid(alpha=0.3)
+        k += 1
+    if show_gauge:
+        ax = axes[k, 0]
+        wl = gauges["water_level"]
+        for g in wl["gauge"].values:
+            ax.plot(gauges["time"].values, wl.sel(gauge=g).values, label=str(g))
+        ax.set(xlabel="time [s]", ylabel="water level [m]", title="gauges")
+        ax.legend(fontsize=6, ncol=2, loc="best")
+        ax.grid(alpha=0.3)
+    return [_save(fig, out / "bed_change.png")]
+
+
 def plot_particles(snap: Path, out: Path, title: str) -> list[Path]:
     """particles.png: one snapshot, coloured by phase (left/top) and by speed |v| (right/bottom). A 3-D snapshot
     shows the slab of four dx about the mid-plane across the flow (x against the vertical z)."""
@@ -194,6 +250,14 @@ def plot_run(run: Path, out: Path | None = None, snapshot: int = -1) -> list[Pat
     if (run / "profiles.nc").is_file():
         with _open(run / "profiles.nc") as ds:
             paths += plot_profiles(ds, out, title)
+    if (run / "bed.nc").is_file():
+        import contextlib
+
+        with contextlib.ExitStack() as stack:
+            bed = stack.enter_context(_open(run / "bed.nc"))
+            prof = stack.enter_context(_open(run / "profiles.nc")) if (run / "profiles.nc").is_file() else None
+            gauges = stack.enter_context(_open(run / "gauges.nc")) if (run / "gauges.nc").is_file() else None
+            paths += plot_bed_map(bed, out, title, prof, gauges)
     snaps = _indexed_snapshots(run / PARTICLES_DIR)
     if snaps:
         if not -len(snaps) <= snapshot < len(snaps):
@@ -201,5 +265,5 @@ def plot_run(run: Path, out: Path | None = None, snapshot: int = -1) -> list[Pat
                             "negative from the last)")
         paths += plot_particles(snaps[snapshot][1], out, title)
     if not paths:
-        raise PlotError(f"{run}: no gauges.nc, profiles.nc or particles/snap_*.h5 to plot")
+        raise PlotError(f"{run}: no gauges.nc, profiles.nc, bed.nc or particles/snap_*.h5 to plot")
     return paths

@@ -147,6 +147,11 @@ class Recorders:
                     section_names=[sec.name for sec in s.sections],
                     section_y=np.array([sec.y for sec in s.sections], float), x=self.profile_x,
                     attrs={"dx": s.dx})
+        self.bedmap = None  # bed.nc (output.bed_map: 3-D scenes with sediment): scourhpc/bedmap.py
+        if s.output.bed_map and s.output.profile_times:
+            from scourhpc.bedmap import BedMap
+
+            self.bedmap = BedMap(model, run_dir, write)
 
     def front(self, state, starts) -> float:
         m = self.model
@@ -186,6 +191,8 @@ class Recorders:
                 self.gauges.append_wall(*out)
 
     def sample_profiles(self, t: float, state, starts) -> None:
+        if self.bedmap is not None:
+            self.bedmap.sample(t, state, starts)
         if self.profile_cols is None:
             return
         surf, bed = self.profile_cols.levels(state, starts)
@@ -194,12 +201,15 @@ class Recorders:
             self.profiles.append(t, bed.reshape(ns, -1), surf.reshape(ns, -1))
 
     def continue_from(self, t: float) -> tuple[float | None, float | None]:
-        """A run continued in place: take back the samples its gauges.nc and profiles.nc hold up to time t (later
-        ones belong to a history being replaced). Returns the last gauge and profile times kept (None: none);
-        every rank reads them, so every rank books the same timetable (only rank 0 keeps the samples)."""
+        """A run continued in place: take back the samples its gauges.nc, profiles.nc and bed.nc hold up to time t
+        (later ones belong to a history being replaced; bed.nc's times are profiles.nc's). Returns the last gauge
+        and profile times kept (None: none); every rank reads them, so every rank books the same timetable (only
+        rank 0 keeps the samples)."""
         import xarray as xr
 
         eps = 1e-9 * max(1.0, abs(t))
+        if self.bedmap is not None:
+            self.bedmap.continue_from(os.path.join(self.run_dir, "bed.nc"), t)
         last: list[float | None] = [None, None]
         for k, (name, w) in enumerate((("gauges.nc", self.gauges), ("profiles.nc", self.profiles))):
             path = os.path.join(self.run_dir, name)
@@ -240,6 +250,8 @@ class Recorders:
             self.gauges.flush()
         if self.profiles is not None:
             self.profiles.flush()
+        if self.bedmap is not None:
+            self.bedmap.flush()
 
 
 class OutputSchedule:

@@ -46,6 +46,8 @@ class ParallelRecorders(Recorders):
             self.profile_cols.sampler = OwnedSampler(self.profile_cols.sampler, solver)
         if self.walls is not None:
             self._own_walls(solver)
+        if self.bedmap is not None:
+            self._own_bedmap(solver)
 
     def _own_walls(self, solver) -> None:
         """Wall-sensor points the same way: ownership taken at each sample (the cuts move with rebalancing),
@@ -54,6 +56,21 @@ class ParallelRecorders(Recorders):
         x = w.samples[:, solver.axis].astype(np.float64)
         w.owners = lambda: decomp.owners(x, solver.cuts) == solver.comm.rank
         w.reduce = lambda s: solver.comm.allreduce(s.ravel(), "sum").reshape(s.shape)
+
+    def _own_bedmap(self, solver) -> None:
+        """The bed map by lines: a vertical line lies in one slab (a horizontal slab axis), so the rank owning it
+        samples all its points and computes its levels; the others leave zeros, and the sum across ranks is the
+        1-rank map. Ownership from the float32 sample coordinate, as OwnedSampler's. A vertical slab axis
+        (SCOURHPC_SLAB_AXIS=z) splits lines: every rank samples every line, each sum taken from its owner."""
+        b = self.bedmap
+        m = self.model
+        a = solver.axis
+        if a == m.scene.vertical:
+            b.sampler = lambda model, pts: OwnedSampler(Sampler(model, pts), solver)
+            return
+        x = (b.lines[:, a] - float(m.origin[a])).astype(np.float32).astype(np.float64) + float(m.origin[a])
+        b.owned = lambda: decomp.owners(x, solver.cuts) == solver.comm.rank
+        b.reduce = lambda v: solver.comm.allreduce(v, "sum")
 
     def _largest(self, x: float) -> float:
         return float(self.solver.comm.allreduce(x, "max")[0])

@@ -52,6 +52,18 @@ SCENE: list[Param] = [
           NON_NEGATIVE),
     Param("output.profile_x", list, None, "m", "x range [x0, x1] of the profiles; none = the domain",
           "Output.profile_x", length="2"),
+    Param("output.bed_map", bool, False, "", "write bed.nc: bed level, free surface and bed change on a horizontal "
+          "grid at output.profile_times, eroded/deposited volumes (3-D scenes with a sediment phase)",
+          "Output.bed_map"),
+    Param("output.bed_map_dx", float, 0.05, "m", "spacing of the bed map's x and y grid", "Output.bed_map_dx",
+          POSITIVE),
+    Param("output.bed_map_x", list, None, "m", "x range [x0, x1] of the bed map; none = the domain",
+          "Output.bed_map_x", length="2"),
+    Param("output.bed_map_y", list, None, "m", "y range [y0, y1] of the bed map; none = the domain",
+          "Output.bed_map_y", length="2"),
+    Param("output.bed_map_z", list, None, "m", "vertical range [z0, z1] the bed map samples (the free surface is "
+          "clipped at z1); none = the domain's bottom to the highest fluid block's top + 4 h", "Output.bed_map_z",
+          length="2"),
     Param("output.log_interval", float, 5.0, "s", "wall-clock time between progress log lines",
           "Output.log_interval", POSITIVE),
     Param("output.front_position", bool, False, "", "write the surge front position beside the gauges",

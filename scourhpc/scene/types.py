@@ -96,6 +96,11 @@ class Output:
     profile_times: tuple[float, ...]
     profile_dx: float  # spacing of the profile x grid (0 = dx)
     profile_x: tuple[float, float] | None  # x range of profiles (None = domain)
+    bed_map: bool  # write bed.nc (scourhpc/bedmap.py)
+    bed_map_dx: float
+    bed_map_x: tuple[float, float] | None  # None = domain
+    bed_map_y: tuple[float, float] | None  # None = domain
+    bed_map_z: tuple[float, float] | None  # None = domain bottom to the highest block top + 4 h
     log_interval: float
     front: bool  # write front_position
 

@@ -70,6 +70,30 @@ def _physics(top: Table, phases: list[Phase], has_sed: bool) -> Physics:
     return physics
 
 
+def _check_bed_map(out: Output, dim: int, phases: list[Phase], dlo, dhi) -> None:
+    """output.bed_map needs a horizontal plane (3-D), a bed (a sediment phase) and times (output.profile_times);
+    its ranges lie in the domain, lower end first."""
+    if not out.bed_map:
+        return
+    if dim != 3:
+        raise SceneError("output.bed_map = true maps the bed over the horizontal plane of a 3-D scene; this scene "
+                         "is 2-D (its bed is in profiles.nc): set output.bed_map = false")
+    if not any(p.kind == "sediment" for p in phases):
+        raise SceneError("output.bed_map = true maps a sediment bed; the scene has no sediment phase: set "
+                         "output.bed_map = false")
+    if not out.profile_times:
+        raise SceneError("output.bed_map = true samples at output.profile_times, which is empty; give the times, "
+                         "e.g. output.profile_times = [0.0, ...] (the first is the reference bed of bed_change)")
+    for k, ax in ((0, "x"), (1, "y"), (2, "z")):
+        r = getattr(out, f"bed_map_{ax}")
+        if r is None:
+            continue
+        if not r[0] < r[1]:
+            raise SceneError(f"output.bed_map_{ax} = {list(r)}: give [{ax}0, {ax}1] with {ax}0 < {ax}1")
+        if r[0] < dlo[k] or r[1] > dhi[k]:
+            raise SceneError(f"output.bed_map_{ax} = {list(r)}: must lie in the domain's [{dlo[k]}, {dhi[k]}]")
+
+
 def validate(d: dict) -> Scene:
     top = Table(d, "")
     for k in d:
@@ -109,6 +133,7 @@ def validate(d: dict) -> Scene:
         if not isinstance(tp, int | float) or not 0 <= tp <= end_time:
             raise SceneError(f"output.profile_times: {tp!r} must be a time in [0, scene.end_time = {end_time}]; to "
                              "stop a scene early use `scourhpc run --end-time T`, which skips the profile times past T")
+    _check_bed_map(out, dim, phases, dlo, dhi)
     if out.profile_times and not sections:
         sections = [Section(name="centre", y=math.nan if dim == 2 else 0.5 * (dlo[1] + dhi[1]))]
 

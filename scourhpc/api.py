@@ -96,6 +96,11 @@ class Run:
         p = self.dir / "profiles.nc"
         return _dataset(p) if p.exists() else None
 
+    def bed_map(self):
+        """bed.nc (output.bed_map) as an xarray Dataset, or None for a scene without the bed map."""
+        p = self.dir / "bed.nc"
+        return _dataset(p) if p.exists() else None
+
     def snapshots(self) -> list[Path]:
         return sorted((self.dir / "particles").glob("snap_*.h5"))
 

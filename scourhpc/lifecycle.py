@@ -28,7 +28,7 @@ EXIT_INTERRUPTED = 4
 STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGUSR1", "SIGINT") if hasattr(signal, n))
 # what a run writes into its directory (and --overwrite removes); a sweep's member.json, attempt.json,
 # stdout.log and stderr.log are the sweep's
-OWNED_FILES = ("run.json", "run.log", "scene.toml", "gauges.nc", "profiles.nc")
+OWNED_FILES = ("run.json", "run.log", "scene.toml", "gauges.nc", "profiles.nc", "bed.nc")
 OWNED_DIRS = ("particles",)
 
 

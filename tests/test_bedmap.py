@@ -179,6 +179,10 @@ def test_bed_map_keys_validate():
     no_sed["fluid"] = no_sed["fluid"][1:]
     with pytest.raises(SceneError, match="no sediment phase"):
         validate(no_sed)
+    from scourhpc.scene import load_scene
+
+    with pytest.raises(SceneError, match="2-D"):
+        load_scene("erodible_dambreak2d", ["output.bed_map=true"])
 
 
 def test_a_scene_without_the_map_builds_none(tmp_path):

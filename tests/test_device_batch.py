@@ -57,5 +57,5 @@ def test_segments_resume_within_and_across_machines(tmp_path):
     assert info["status"] == "completed" and abs(info["simulated_time"] - 0.012) < 1e-9
     # it did not start from t = 0: its step numbers go on from the snapshot's (issue 24)
     assert info["start_step"] == _run_json(a, 1)["steps"] and info["steps"] > info["start_step"]
-    for name in (f"{SCENE}.tgz", f"{SCENE}_snaps.tgz", "gpu.txt", "log.txt"):
+    for name in (f"{SCENE}_dx{DX}.tgz", f"{SCENE}_dx{DX}_snaps.tgz", "gpu.txt", "log.txt"):
         assert (tmp_path / "out3" / name).is_file()

@@ -71,7 +71,9 @@ long_run() {  # name scene dx end mode seconds [--set k=v ...]: each call is a n
   local snap
   snap=$(ls -t "$root"/seg*/particles/snap_*.h5 2>/dev/null | head -1)
   rm -f "$OUT/$name.h5.gz."*
-  [ -n "$snap" ] && [ "$(stat -c %s "$snap")" -lt 200000000 ] && gzip -c "$snap" | split -b 15M - "$OUT/$name.h5.gz."
+  # (BATCH_PARTS=0: not sent, where a batch runs several long runs and the 8 files a call returns are short)
+  [ -n "$snap" ] && [ "${BATCH_PARTS:-1}" = 1 ] && [ "$(stat -c %s "$snap")" -lt 200000000 ] \
+    && gzip -c "$snap" | split -b 15M - "$OUT/$name.h5.gz."
 }
 case "${1:-A}" in
   A)

@@ -2,9 +2,9 @@
 
   python workflows/bench/bench_dambreak3d.py --dx 0.01 0.006 --steps 40 [--gauges-to 2.0] [--out DIR]
 
-Settings: "laminar" (default scene: Newtonian stress form + delta-SPH) and "artificial" (artificial viscosity +
-delta-SPH only, the DualSPHysics comparison setting). Prints a table; writes JSON (and, with --gauges-to, a
-gauges.nc of H1-H4) under --out.
+Settings: "laminar" (default scene: Newtonian stress form + delta-SPH), "artificial" (artificial viscosity +
+delta-SPH only) and "dualsphysics" (DualSPHysics's own case and settings, below: the ratio to its ms/step on the same
+card is in the row). Prints a table; writes JSON (and, with --gauges-to, a gauges.nc of H1-H4) under --out.
 """
 
 from __future__ import annotations
@@ -22,7 +22,19 @@ import warp as wp
 from scourhpc.scene import load_scene
 from scourhpc.solver import Solver
 
-SETTINGS = {"laminar": [], "artificial": ['physics.viscosity="artificial"', "physics.artificial_alpha=0.01"]}
+# DualSPHysics 5.4's SPHERIC Test 2 as measured on this workplace's H100/H200 (issue 25): h = 2 dp, artificial
+# viscosity 0.02, density diffusion 0.1, CFL 0.2, coefsound 20 (c0 = 20 sqrt(g 0.55) = 46.5 m/s, our "auto"), DBC.
+# Its case file is not here; its counts (1 371 858 particles at dp = 0.01, 4 989 696 at 0.006, "tank walls 2 m
+# high") are met within 2 % by open-topped tank walls 2.2 m high of 3 layers: 1 357 k (-1.1 %) and 5 044 k
+# (+1.1 %) (3 layers with a lid at 2 m: +2.7 / +3.8 %; 4 layers: +10 %). Our 3 layers cover 3 dx of the 4 dx
+# support: the wall truncates the kernel as DBC with that many layers does.
+DUALSPHYSICS = ['physics.viscosity="artificial"', "physics.artificial_alpha=0.02", "physics.delta_sph=0.1",
+                "scene.h_over_dx=2.0", "scene.courant=0.2", "phases.water.c0=46.46",
+                "walls.0.max=[3.22, 1.0, 2.2]", 'walls.0.sides=["x-", "x+", "y-", "y+", "z-"]', "walls.0.layers=3",
+                "domain.max=[3.47, 1.25, 2.45]"]
+DUALSPHYSICS_MS = {0.01: (1371858, 3.69), 0.006: (4989696, 14.16)}  # particles, ms/step on an H100 (issue 25)
+SETTINGS = {"laminar": [], "artificial": ['physics.viscosity="artificial"', "physics.artificial_alpha=0.01"],
+            "dualsphysics": DUALSPHYSICS}
 
 
 def bench(dx: float, setting: str, steps: int, device: str) -> dict:
@@ -42,10 +54,15 @@ def bench(dx: float, setting: str, steps: int, device: str) -> dict:
     s.timer.resolve()
     n = s.state.n
     ms = 1e3 * wall / steps
-    return {"dx": dx, "setting": setting, "particles": n, "steps": steps, "ms_per_step": ms,
-            "particle_steps_per_s": n * steps / wall, "build_s": build, "fast_math": s.model.fast_math,
-            "dt": s.dt, "dt_limit": s.dt_limit,
-            "ms_per_pass": {k: 1e3 * v / steps for k, v in s.timer.total.items()}}
+    row = {"dx": dx, "setting": setting, "particles": n, "steps": steps, "ms_per_step": ms,
+           "particle_steps_per_s": n * steps / wall, "build_s": build, "fast_math": s.model.fast_math,
+           "dt": s.dt, "dt_limit": s.dt_limit, "wall_s_per_simulated_s": 1e-3 * ms / s.dt,
+           "ms_per_pass": {k: 1e3 * v / steps for k, v in s.timer.total.items()}}
+    if setting == "dualsphysics" and dx in DUALSPHYSICS_MS:
+        n_d, ms_d = DUALSPHYSICS_MS[dx]
+        row.update(dualsphysics_particles=n_d, count_vs_dualsphysics=n / n_d - 1.0, dualsphysics_ms_per_step=ms_d,
+                   ratio_to_dualsphysics=ms / ms_d)
+    return row
 
 
 def main() -> None:

@@ -1,0 +1,27 @@
+"""workflows/bench/bench_dambreak3d.py's DualSPHysics setting (issue 25 item 1) on the CPU at small size: the
+scene is DualSPHysics's (h = 2 dx, alpha 0.02, CFL 0.2, c0 46.46 m/s, open 2.2 m walls of 3 layers) and the row
+reports ms/step, particle-steps/s and wall seconds per simulated second. The speed itself is measured on a GPU."""
+
+import pytest
+from bench import bench_module
+
+from scourhpc.scene import load_scene
+
+
+def test_the_dualsphysics_scene_is_its_case():
+    b = bench_module("bench_dambreak3d")
+    s = load_scene("dambreak3d", ["scene.dx=0.08"] + b.SETTINGS["dualsphysics"])
+    assert s.h == pytest.approx(2.0 * s.dx) and s.courant == 0.2
+    assert s.physics.viscosity == "artificial" and s.physics.artificial_alpha == 0.02 and s.physics.delta_sph == 0.1
+    assert s.phases[0].c0 == pytest.approx(20.0 * (9.81 * 0.55) ** 0.5, rel=1e-3)
+    tank = s.walls[0]
+    assert tank.max[2] == 2.2 and "z+" not in tank.sides and tank.layers == 3
+
+
+def test_a_small_dualsphysics_row_runs_on_the_cpu():
+    b = bench_module("bench_dambreak3d")
+    row = b.bench(0.08, "dualsphysics", 2, "cpu")
+    assert row["particles"] > 5000 and row["steps"] == 2
+    assert row["ms_per_step"] > 0 and row["particle_steps_per_s"] > 0
+    assert row["wall_s_per_simulated_s"] == pytest.approx(1e-3 * row["ms_per_step"] / row["dt"])
+    assert row["dt"] == pytest.approx(0.2 * 2.0 * 0.08 / 46.46, rel=0.05)  # the sound limit of CFL 0.2

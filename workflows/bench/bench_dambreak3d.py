@@ -38,7 +38,17 @@ SETTINGS = {"laminar": [], "artificial": ['physics.viscosity="artificial"', "phy
 
 
 def bench(dx: float, setting: str, steps: int, device: str) -> dict:
-    scene = load_scene("dambreak3d", [f"scene.dx={dx}"] + SETTINGS[setting])
+    row = time_steps(load_scene("dambreak3d", [f"scene.dx={dx}"] + SETTINGS[setting]), steps, device)
+    row = {"dx": dx, "setting": setting, **row}
+    if setting == "dualsphysics" and dx in DUALSPHYSICS_MS:
+        n_d, ms_d = DUALSPHYSICS_MS[dx]
+        row.update(dualsphysics_particles=n_d, count_vs_dualsphysics=row["particles"] / n_d - 1.0,
+                   dualsphysics_ms_per_step=ms_d, ratio_to_dualsphysics=row["ms_per_step"] / ms_d)
+    return row
+
+
+def time_steps(scene, steps: int, device: str) -> dict:
+    """ms/step of `steps` host steps after 3 warm-up steps (compile), with the time per pass."""
     t0 = time.perf_counter()
     s = Solver(scene, device)
     build = time.perf_counter() - t0
@@ -54,15 +64,10 @@ def bench(dx: float, setting: str, steps: int, device: str) -> dict:
     s.timer.resolve()
     n = s.state.n
     ms = 1e3 * wall / steps
-    row = {"dx": dx, "setting": setting, "particles": n, "steps": steps, "ms_per_step": ms,
-           "particle_steps_per_s": n * steps / wall, "build_s": build, "fast_math": s.model.fast_math,
-           "dt": s.dt, "dt_limit": s.dt_limit, "wall_s_per_simulated_s": 1e-3 * ms / s.dt,
-           "ms_per_pass": {k: 1e3 * v / steps for k, v in s.timer.total.items()}}
-    if setting == "dualsphysics" and dx in DUALSPHYSICS_MS:
-        n_d, ms_d = DUALSPHYSICS_MS[dx]
-        row.update(dualsphysics_particles=n_d, count_vs_dualsphysics=n / n_d - 1.0, dualsphysics_ms_per_step=ms_d,
-                   ratio_to_dualsphysics=ms / ms_d)
-    return row
+    return {"particles": n, "steps": steps, "ms_per_step": ms, "particle_steps_per_s": n * steps / wall,
+            "build_s": build, "fast_math": s.model.fast_math, "dt": s.dt, "dt_limit": s.dt_limit,
+            "wall_s_per_simulated_s": 1e-3 * ms / s.dt,
+            "ms_per_pass": {k: 1e3 * v / steps for k, v in s.timer.total.items()}, "solver": s}
 
 
 def main() -> None:
@@ -81,6 +86,7 @@ def main() -> None:
     for dx in a.dx:
         for st in a.settings:
             r = bench(dx, st, a.steps, a.device)
+            r.pop("solver")
             r.update(card=dev.name, warp=wp.__version__, date=time.strftime("%Y-%m-%d"), host=platform.node())
             rows.append(r)
             print(json.dumps(r), flush=True)

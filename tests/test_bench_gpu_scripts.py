@@ -1,6 +1,9 @@
-"""workflows/bench/bench_dambreak3d.py's DualSPHysics setting (issue 25 item 1) on the CPU at small size: the
-scene is DualSPHysics's (h = 2 dx, alpha 0.02, CFL 0.2, c0 46.46 m/s, open 2.2 m walls of 3 layers) and the row
-reports ms/step, particle-steps/s and wall seconds per simulated second. The speed itself is measured on a GPU."""
+"""The GPU benchmarks of issue 25 on the CPU at small size (their speeds are measured on a GPU):
+bench_dambreak3d.py's DualSPHysics setting (item 1: h = 2 dx, alpha 0.02, CFL 0.2, c0 46.46 m/s, open 2.2 m walls of
+3 layers; the row reports ms/step, particle-steps/s and wall seconds per simulated second) and effect_costs.py
+(item 4: the code of unused effects compiled in leaves a water scene's results bit for bit)."""
+
+import numpy as np
 
 import pytest
 from bench import bench_module
@@ -25,3 +28,13 @@ def test_a_small_dualsphysics_row_runs_on_the_cpu():
     assert row["ms_per_step"] > 0 and row["particle_steps_per_s"] > 0
     assert row["wall_s_per_simulated_s"] == pytest.approx(1e-3 * row["ms_per_step"] / row["dt"])
     assert row["dt"] == pytest.approx(0.2 * 2.0 * 0.08 / 46.46, rel=0.05)  # the sound limit of CFL 0.2
+
+
+def test_unused_effect_code_leaves_the_water_scene_bit_identical():
+    e = bench_module("effect_costs")
+    base = e.row("scene", "dambreak2d", [], 0.005, 3, "cpu")
+    unused = e.row("+ unused sediment code", "dambreak2d", "unused", 0.005, 3, "cpu")
+    assert not base["plan"].get("sediment") and all(unused["plan"].get(k) for k in e.UNUSED)
+    assert np.array_equal(unused["final"], base["final"])
+    moved = e.row("delta-SPH off", "dambreak2d", ["physics.delta_sph=0.0"], 0.005, 3, "cpu")
+    assert not np.array_equal(moved["final"], base["final"])  # the comparison sees a change of the physics

@@ -4,7 +4,6 @@ bench_dambreak3d.py's DualSPHysics setting (item 1: h = 2 dx, alpha 0.02, CFL 0.
 (item 4: the code of unused effects compiled in leaves a water scene's results bit for bit)."""
 
 import numpy as np
-
 import pytest
 from bench import bench_module
 

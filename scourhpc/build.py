@@ -118,7 +118,7 @@ def build_particles(scene: Scene, table) -> Particles:
     for w in scene.walls:
         i = wall_indices(scene, w)
         idx.append(i)
-        vel.append(np.zeros((len(i), dim)))
+        vel.append(np.tile(np.asarray(w.velocity or (0.0,) * dim, float), (len(i), 1)))
         phase.append(np.full(len(i), table.wall_index, np.int32))
         mir.append(mirror_offsets(scene, w, (i + 0.5) * dx))
     lattice = np.concatenate(idx) if idx else np.zeros((0, dim), np.int64)

@@ -44,9 +44,12 @@ WORST = 10  # particles named in a diagnostic
 
 def domain_exits(scene, table, h: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """(closed, open): masks of the moving particles in `h` (State.host() fields) beyond a closed side of the
-    domain box, and beyond an open side (and no closed one). Walls never move, so they never count."""
+    domain box, and beyond an open side (and no closed one). Walls at rest never count (a lattice node just past
+    the box is not an exit); a moving wall (a lifted gate) past any side leaves the run as through an open one."""
     x = h["position"]
     mobile = table.mobile[h["phase"]] > 0.5
+    moving_wall = ~mobile & np.any(h["velocity"] != 0.0, axis=1)
+    gone = moving_wall & np.any((x < np.asarray(scene.domain_min)) | (x > np.asarray(scene.domain_max)), axis=1)
     out_any = np.zeros(len(x), bool)
     through_open = np.zeros(len(x), bool)
     for a in range(scene.dim):
@@ -58,7 +61,7 @@ def domain_exits(scene, table, h: dict[str, np.ndarray]) -> tuple[np.ndarray, np
             through_open |= above
     out_any &= mobile
     through_open &= mobile
-    return out_any & ~through_open, through_open
+    return out_any & ~through_open, through_open | gone
 
 
 class Monitor:

@@ -81,7 +81,8 @@ def diagnostics(vel: wp.array(dtype=wp.vec4), pos: wp.array(dtype=wp.vec4), posd
             umax = wp.max(umax, u2 * row.mobile)
             dev = wp.max(dev, wp.abs(p[3] / row.rho0 - 1.0) * row.mobile)
             out_box = x[0] < lo[0] or x[0] > hi[0] or x[1] < lo[1] or x[1] > hi[1] or x[2] < lo[2] or x[2] > hi[2]
-            if out_box and row.mobile > 0.5:  # walls never move: a lattice node just past the box is not an exit
+            # walls at rest: a lattice node just past the box is not an exit; a moving wall (a gate) leaves
+            if out_box and (row.mobile > 0.5 or u2 > 0.0):
                 outside += 1.0
         i += nthreads
     wp.atomic_add(out, 0, ke)

@@ -36,6 +36,11 @@ BLOCKS: list[Param] = [
     Param("walls[].layers", int, 0, "1", "particle layers of a tank (0 = enough to cover the kernel support); of a "
           "box: 0 = solid, n = a shell of n layers", "Wall.layers",
           Range(0, say="must be >= 0 (0 = cover the kernel support)")),
+    Param("walls[].velocity", list, Derived("zero", lambda c: (0.0,) * c["dim"]), "m s-1",
+          "prescribed velocity of a box wall from t = 0 (a gate lifted at that speed); its particles leave the run "
+          "once past the domain", "Wall.velocity", length="dim"),
+    Param("walls[].active", bool, True, "", "false: the wall is not built (a gate that `--set walls.<n>.active=true` "
+          "puts in)", "Wall.active", sweep=False),
     Param("walls[].name", str, Derived("<type><index> (index from 0)", lambda c: f"{c['type']}{c['index']}"), "",
           "name in outputs and messages", "Wall.name", sweep=False),
     Param("gauges[].name", str, _named("G"), "", "name of the water-level gauge", "Gauge.name", sweep=False),

@@ -60,8 +60,13 @@ def walls_of(top: Table, ctx: dict[str, Any], sides_ok: list[str], fluid: list[B
             if sd not in sides_ok:
                 raise SceneError(f"walls[{i}].sides: '{sd}' is not a side; use {', '.join(sides_ok)}")
         layers, wname = t.take("layers"), t.take("name")
+        velocity, active = tuple(t.take("velocity")), t.take("active")
         t.done()
-        w = Wall(type=wtype, min=lo, max=hi, sides=sides, layers=layers, name=wname)
+        if not active:
+            continue
+        if wtype == "tank" and any(v != 0.0 for v in velocity):
+            raise SceneError(f"walls[{i}] ({wname}): a tank does not move; give the velocity to a box wall (a gate)")
+        w = Wall(type=wtype, min=lo, max=hi, sides=sides, layers=layers, name=wname, velocity=velocity)
         nl = layers or math.ceil(2.0 * h_over_dx)
         t_lo = tuple(lo[a] - (nl * dx if f"{AXES[a]}-" in sides else 0.0) for a in range(dim))
         t_hi = tuple(hi[a] + (nl * dx if f"{AXES[a]}+" in sides else 0.0) for a in range(dim))

@@ -58,6 +58,7 @@ class Wall:
     sides: tuple[str, ...]  # tank faces present, e.g. ("x-", "x+", "y-")
     layers: int  # 0 = enough to cover the kernel support
     name: str = ""
+    velocity: tuple[float, ...] = ()  # prescribed (a moving box: a lifted gate); () or zeros = at rest
 
 
 @dataclass

@@ -141,11 +141,9 @@ def cmd_cases(args) -> int:
 
 def summary(scene) -> list[str]:
     """What `check` prints: particles, resolution, sound speeds, time step, effects, memory."""
-    import warp as wp
-
     from scourhpc.build import build_particles
     from scourhpc.kernels.neighbours import CellList
-    from scourhpc.model import Model, State
+    from scourhpc.model import Model, State, device_memory
 
     init_warp(cpu_only=True)
     model = Model(scene, "cpu")  # kernels are built, not compiled: they compile at their first launch
@@ -170,14 +168,11 @@ def summary(scene) -> list[str]:
         rates = sorted({w.interval for w in scene.wall_probes})
         lines.append(f"wall probes  {len(scene.wall_probes)} ({', '.join(w.name for w in scene.wall_probes)}), every "
                      f"{', '.join(f'{r:g}' for r in rates)} s: {math.ceil(scene.end_time / rates[0])} samples")
-    # the arrays a run allocates: every per-particle State array (spares included) and the cell sort's keys
+    # the arrays a run allocates (model.device_memory): every State array, the step arena and the cell list
     st = State(model, parts)
-    cells = CellList(st.capacity, model.grid_shape, "cpu")
-    arrays = [v for v in vars(st).values() if isinstance(v, wp.array) and v.shape[0] == st.capacity]
-    arrays += list(st.spare.values()) + [cells.keys, cells.order]
-    mem_particles = sum(a.capacity for a in arrays)
-    bpp = mem_particles // max(st.capacity, 1)
-    mem = mem_particles + cells.starts.capacity
+    cells = CellList(st.capacity, model.grid_shape, "cpu", arena=st)
+    m = device_memory(st, cells)
+    bpp, mem = round(m["per_particle"]), m["total"]
     shape = model.grid_shape
     lines.append(f"memory       ~{mem / 2**20:.1f} MiB on the device ({bpp} B/particle + cell table "
                  f"{shape[0]}x{shape[1]}x{shape[2]})")

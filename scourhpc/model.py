@@ -118,19 +118,36 @@ def make_grid(scene: Scene) -> tuple[Grid, tuple[int, int, int], np.ndarray]:
     return g, tuple(shape), lo
 
 
+ALIGN = 256  # bytes: each region of the step arena starts on this boundary
+
+
+def _aligned(nbytes: int) -> int:
+    return -(-nbytes // ALIGN) * ALIGN
+
+
 class State:
     """Rank-local particle arrays on the device (SoA), as the plan's effects declare them (effects/layer.py):
     full size where the effect is on, 1-element placeholders for an absent effect's fields (kernels still take
     them as arguments). Working arrays pack what the interaction loops read together: pos = (x, y, z relative to
-    the grid origin, rho), vel = (u, v, w, p)."""
+    the grid origin, rho), vel = (u, v, w, p).
+
+    The step arena: one allocation holding the fields of step lifetime (written within a step before they are read,
+    dead from the end of the step to the next cell sort: the rates, the stress outputs, the step-start velocity)
+    and, at the sort, the cell list's keys and permutation and the one scratch buffer every travelling field is
+    permuted through in turn (gather into it, copy back). Its size is the larger of the two uses."""
 
     # the particle's own fields that travel in every plan (sort, migration, halos)
     FIELDS = tuple(f.name for f in PARTICLE.fields if f.travels)
+    SORT_KEY = wp.int32  # the dtype of the cell sort's keys (CellList; 64-bit in a slab decomposition)
 
     @property
     def fields(self) -> tuple[str, ...]:
-        """Arrays that travel with the particles: FIELDS, then those the plan's effects declare travelling."""
-        return self.FIELDS + tuple(f for f in self.model.fields.travel if f not in self.FIELDS)
+        """Arrays that travel with the particles: FIELDS (those the plan holds full size), then those the plan's
+        effects declare travelling."""
+        fs = self.model.fields
+        declared = {f.name for f in fs.all}
+        own = tuple(f for f in self.FIELDS if f in fs.full or f not in declared)
+        return own + tuple(f for f in fs.travel if f not in self.FIELDS)
 
     @property
     def plugs(self) -> bool:
@@ -149,11 +166,64 @@ class State:
     def _alloc(self, cap: int) -> None:
         d = self.device
         fs = self.model.fields
+        step = {f.name for f in fs.step}
         for f in fs.all:
+            if f.name in step:
+                continue
             size = cap if f.name in fs.full else 1
             setattr(self, f.name, wp.full(size, f.fill, dtype=f.dtype, device=d) if f.fill else
                     wp.zeros(size, dtype=f.dtype, device=d))
-        self.spare = {f: wp.zeros(cap, dtype=getattr(self, f).dtype, device=d) for f in self.fields}
+        # the step arena: the step fields one after the other; at the sort, the permutation scratch (the largest
+        # travelling field), then the keys and the permutation (2 cap each: the radix sort's double buffers)
+        offsets, at = {}, 0
+        for f in fs.step:
+            offsets[f.name] = at
+            at = _aligned(at + cap * wp.types.type_size_in_bytes(f.dtype))
+        width = max(wp.types.type_size_in_bytes(getattr(self, f).dtype) for f in self.fields)
+        sort = {"scratch": 0, "keys": _aligned(cap * width)}
+        sort["order"] = _aligned(sort["keys"] + 2 * cap * wp.types.type_size_in_bytes(self.SORT_KEY))
+        need = max(at, _aligned(sort["order"] + 2 * cap * 4))
+        self.arena = wp.zeros(need, dtype=wp.uint8, device=d)
+        self._sort_at = sort
+        self._views: dict = {}
+        for f in fs.step:
+            setattr(self, f.name, self._view(offsets[f.name], f.dtype, cap))
+            if f.fill:
+                getattr(self, f.name).fill_(f.fill)
+
+    def _view(self, offset: int, dtype, n: int) -> wp.array:
+        """A typed array over the step arena's bytes [offset, offset + n * size) (no memory of its own)."""
+        a = wp.array(ptr=self.arena.ptr + offset, dtype=dtype, shape=(n,), device=self.device)
+        a._arena = self.arena  # the view keeps the arena alive
+        return a
+
+    def sort_buffers(self, key_dtype) -> tuple[wp.array, wp.array]:
+        """The cell sort's keys and permutation (2 capacity each) in the step arena (kernels/neighbours.py)."""
+        k = (self.arena.ptr, "sort", key_dtype)
+        if k not in self._views:
+            cap = self.capacity
+            if wp.types.type_size_in_bytes(key_dtype) > wp.types.type_size_in_bytes(self.SORT_KEY):
+                raise ValueError(f"the step arena holds {self.SORT_KEY.__name__} sort keys")
+            self._views[k] = (self._view(self._sort_at["keys"], key_dtype, 2 * cap),
+                              self._view(self._sort_at["order"], wp.int32, 2 * cap))
+        return self._views[k]
+
+    def scratch(self, dtype) -> wp.array:
+        """The permutation scratch of the step arena as a `dtype` array of capacity elements."""
+        k = (self.arena.ptr, "scratch", dtype)
+        if k not in self._views:
+            self._views[k] = self._view(self._sort_at["scratch"], dtype, self.capacity)
+        return self._views[k]
+
+    def reorder(self, index: wp.array, n: int) -> None:
+        """Every travelling field f becomes f[index[:n]] (n slots, in place): gathered into the one scratch, then
+        copied back. The step fields are dead here (the sort's keys and permutation are not in the scratch)."""
+        for f in self.fields:
+            a = getattr(self, f)
+            tmp = self.scratch(a.dtype)
+            if n:
+                wp.launch(gather, n, inputs=[a, index], outputs=[tmp], device=self.device)
+                wp.copy(a, tmp, count=n)
 
     def load(self, p: Particles) -> None:
         m = self.model
@@ -175,7 +245,7 @@ class State:
         if p.mirror is not None:
             mir[:n, :dim] = p.mirror
         self.mirror.assign(mir)
-        if p.yielded is not None:  # a resumed run continues with its flags (otherwise all start yielded)
+        if p.yielded is not None and "yielded" in m.fields.full:  # a resumed run continues with its flags
             flags = np.pad(np.asarray(p.yielded, np.float32), (0, self.capacity - n), constant_values=1.0)
             self.yielded.assign(flags)
             self.yield_next.assign(flags)
@@ -188,12 +258,8 @@ class State:
         self.n = n
 
     def permute(self, order: wp.array) -> None:
-        """Reorder the particle arrays by `order` (new slot -> old slot), double-buffered."""
-        for f in self.fields:
-            src, dst = getattr(self, f), self.spare[f]
-            wp.launch(gather, self.n, inputs=[src, order], outputs=[dst], device=self.device)
-            setattr(self, f, dst)
-            self.spare[f] = src
+        """Reorder the particle arrays by `order` (new slot -> old slot), through the step arena's scratch."""
+        self.reorder(order, self.n)
 
     def host(self) -> dict[str, np.ndarray]:
         """Particle fields on the host (float64 positions, absolute coordinates): the declared snapshot fields."""
@@ -205,3 +271,30 @@ class State:
                 read[s.field] = getattr(self, s.field).numpy()[:n]
             out[s.key] = s.convert(read[s.field], dim)
         return out
+
+
+def device_memory(state: State, cells) -> dict:
+    """The device memory of a rank's State and cell list, from the arrays actually allocated: `rows` (name, dtype,
+    bytes per particle, where: "own" an allocation of its own, "arena" a view into the step arena (not counted
+    again), "placeholder" or "cell table" (then the row holds bytes, not bytes per particle)),
+    `per_particle` (the bytes per particle of capacity that are allocated: own arrays, the arena, the cell sort's
+    keys and permutation where they have their own buffers), `fixed` (placeholders and the cell table) and
+    `total`."""
+    cap = max(state.capacity, 1)
+    rows, per, fixed = [], 0, 0
+    arrays = [(k, v) for k, v in vars(state).items() if isinstance(v, wp.array)]
+    arrays += [("cells." + k, v) for k, v in vars(cells).items() if isinstance(v, wp.array)]
+    arena = state.arena
+    lo, hi = arena.ptr, arena.ptr + arena.capacity
+    for name, a in arrays:
+        size = wp.types.type_size_in_bytes(a.dtype)
+        dtype = getattr(a.dtype, "__name__", str(a.dtype))
+        if lo <= a.ptr < hi and a is not arena:  # a view: its bytes are the arena's
+            rows.append((name, dtype, a.shape[0] * size / cap, "arena"))
+        elif name == "cells.starts" or a.shape[0] < cap:
+            rows.append((name, dtype, a.capacity, "cell table" if name == "cells.starts" else "placeholder"))
+            fixed += a.capacity
+        else:
+            rows.append((name, dtype, a.capacity / cap, "own"))
+            per += a.capacity
+    return {"rows": rows, "per_particle": per / cap, "fixed": fixed, "total": per + fixed}

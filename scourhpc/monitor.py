@@ -219,7 +219,7 @@ class Monitor:
         x = h["position"]
         keep = ~through_open
         st = s.state
-        yielded = st.yielded.numpy()[: st.n][keep]
+        yielded = st.yielded.numpy()[: st.n][keep] if "yielded" in s.model.fields.full else None
         anchor = h["plug_anchor"][keep] if "plug_anchor" in h else None
         parts = Particles(position=x[keep], velocity=h["velocity"][keep], density=h["density"][keep],
                           phase=h["phase"][keep], id=h["id"][keep], mirror=h["wall_mirror"][keep],

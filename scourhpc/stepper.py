@@ -176,7 +176,7 @@ class Stepper:
             self._dt_dev.fill_(dt)
         args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, st.yielded, st.uvisc,
                 int(m.passes.plug_velocity is not None), self._dt_dev, wp.vec3d(*m.origin), m.period_x,
-                st.posd0, st.vel0, st.rhod, st.rhod0]
+                st.vel0, st.rhod, st.rhod0, int("rhod0" in m.fields.full)]
         with self.timer("integrate"):
             wp.launch(predictor, st.n, inputs=args, device=self.device)
         # the corrector's evaluation decides the yield flags (it reads the predictor's accelerations)
@@ -227,7 +227,7 @@ class Stepper:
     def _buffers(self, state, cells) -> tuple:
         """What a captured graph is bound to: the particle count and every buffer a step reads or swaps."""
         st, c = state, cells
-        ptrs = [getattr(st, f).ptr for f in st.fields] + [a.ptr for a in st.spare.values()]
+        ptrs = [getattr(st, f).ptr for f in st.fields] + [st.arena.ptr]  # the step fields and sort scratch
         ptrs += [st.yielded.ptr, st.yield_next.ptr, st.anchor_next.ptr, c.keys.ptr, c.order.ptr, c.starts.ptr]
         return (st.n, *ptrs)
 

@@ -34,7 +34,7 @@ class Serial:
         return State(model, particles)
 
     def make_cells(self, model: Model, state: State, particles: Particles) -> CellList:
-        return CellList(state.capacity, model.grid_shape, model.device)
+        return CellList(state.capacity, model.grid_shape, model.device, arena=state)
 
     def make_monitor(self, solver, particles: Particles) -> Monitor:
         return Monitor(solver, particles)

@@ -53,6 +53,12 @@ class Field:
     travels: bool = False  # permuted, migrated and sent to halos with the particles (State.fields)
     halo: tuple[str, ...] = ()  # "post_stress": a stress output that later passes read of neighbours (MPI
     # exchange mode); "refresh": changed within a step before neighbours read it again
+    # full size only where this also holds of the plan (a 1-element placeholder otherwise), beyond the effect's own
+    # activity: a field of the particles that only some plans read
+    when: Callable[[Plan], bool] = _always
+    # "step": written within a step before anything reads it, dead from the end of the step to the next cell sort
+    # (not travelling): the State keeps it in its step arena, the memory the sort and permutation scratch reuse
+    lifetime: str = "run"
 
 
 @dataclass(frozen=True)
@@ -105,10 +111,15 @@ class FieldSet:
         self.active = tuple(d for d in declarations if d.active(plan))
         on = {d.name for d in self.active}
         self.all: tuple[Field, ...] = tuple(f for d in declarations for f in d.fields)
-        self.full = frozenset(f.name for d in declarations if d.name in on for f in d.fields)
+        self.full = frozenset(f.name for d in declarations if d.name in on for f in d.fields if f.when(plan))
         self.travel = tuple(f.name for f in self.all if f.travels and f.name in self.full)
         self.post_stress = tuple(f.name for f in self.all if "post_stress" in f.halo and f.name in self.full)
         self.refresh = tuple(f.name for f in self.all if "refresh" in f.halo and f.name in self.full)
         self.snapshots = tuple(s for d in self.active for s in d.snapshots)
+        # the full-size fields that live within a step only (Field.lifetime): the State's step arena
+        self.step = tuple(f for f in self.all if f.lifetime == "step" and f.name in self.full)
+        bad = [f.name for f in self.step if f.travels or any(s.field == f.name for s in self.snapshots)]
+        if bad:
+            raise ValueError(f"step-lifetime fields must neither travel nor be recorded: {bad}")
         self.stress_terms = tuple((d.name, d.stress) for d in self.active if d.stress is not None)
         self.rate_terms = tuple(d.rate_pair for d in self.active if d.rate_pair is not None)  # factories

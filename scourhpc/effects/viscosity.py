@@ -95,7 +95,8 @@ def rate_pair(plan: Any, t: Any) -> Any:
 
 # The stress form's arrays: tau (two vec3, read of the neighbours by the rates pass: a stress output that halos
 # copy), the viscous time-step limit, the velocity the gradient reads (the walls' mirror ghosts) and the
-# particle's viscosity (read of neighbours by the interface pairs).
+# particle's viscosity (read of neighbours by the interface pairs); all written in the step before they are read
+# (step lifetime: the State's step arena, effects/layer.py).
 DECLARATION = Declaration(
     name="viscosity",
     active=lambda plan: plan.laminar,
@@ -104,10 +105,10 @@ DECLARATION = Declaration(
     writes=("tau_a", "tau_b", "nu_dt", "mu_eff", "yield_next"),
     rate_pair=rate_pair,
     fields=(
-        Field("tau_a", wp.vec3, halo=("post_stress",)),
-        Field("tau_b", wp.vec3, halo=("post_stress",)),
-        Field("nu_dt", float),
-        Field("uvisc", wp.vec3),
-        Field("mu_eff", float, halo=("post_stress",)),
+        Field("tau_a", wp.vec3, halo=("post_stress",), lifetime="step"),
+        Field("tau_b", wp.vec3, halo=("post_stress",), lifetime="step"),
+        Field("nu_dt", float, lifetime="step"),
+        Field("uvisc", wp.vec3, lifetime="step"),
+        Field("mu_eff", float, halo=("post_stress",), lifetime="step"),
     ),
 )

@@ -143,20 +143,28 @@ def cell_range(starts: wp.array(dtype=wp.int32), cx: int, y: int, z: int, g: Gri
 
 
 class CellList:
-    """Device buffers for sorting one rank's particles by cell; reused every step."""
+    """Device buffers for sorting one rank's particles by cell; reused every step. With `arena` (the State: its
+    `sort_buffers`), the keys and the permutation live in the State's step arena instead of buffers of their own."""
 
-    def __init__(self, capacity: int, grid_shape: tuple[int, int, int], device):
+    KEY = wp.int32
+
+    def __init__(self, capacity: int, grid_shape: tuple[int, int, int], device, arena: Any = None):
         self.device = device
         self.capacity = 0
+        self.arena = arena
         self.ncells = int(np.prod(grid_shape))
         self.starts = wp.zeros(self.ncells + 1, dtype=wp.int32, device=device)
         self.reserve(capacity)
 
     def reserve(self, n: int) -> None:
+        if self.arena is not None:  # the State's capacity holds every particle it sorts
+            self.keys, self.order = self.arena.sort_buffers(self.KEY)
+            self.capacity = self.keys.shape[0] // 2
+            return
         if n <= self.capacity:
             return
         self.capacity = max(n, int(self.capacity * 1.25))
-        self.keys = wp.zeros(2 * self.capacity, dtype=wp.int32, device=self.device)
+        self.keys = wp.zeros(2 * self.capacity, dtype=self.KEY, device=self.device)
         self.order = wp.zeros(2 * self.capacity, dtype=wp.int32, device=self.device)
 
     def sort(self, pos: wp.array, n: int, grid: Grid) -> wp.array:

@@ -32,6 +32,7 @@ import warp as wp
 
 from scourhpc.effects import free_surface as fsurf
 from scourhpc.effects.kernel import wendland_f, wendland_w
+from scourhpc.effects.particles import flag
 from scourhpc.effects.shifting import MAX_SHIFT_FRAC, cap_shift, grad_c_pair, shift_coef, shift_vector
 from scourhpc.kernels import FORWARD_ONLY
 from scourhpc.kernels.loop import cells_for, context_struct, make_image, neighbour_loop
@@ -130,7 +131,7 @@ def make_shift_kernels(dim3: bool, periodic: bool, fast_math: bool = False) -> S
         """Pass 2: delta r_i of eq. 3.18 with D' of eq. 3.19, for liquid and yielded sediment only."""
         i = wp.tid()
         kind = rows[phase[i]].kind
-        moves = kind == 0 or (kind == 1 and yielded[i] > 0.5)
+        moves = kind == 0 or (kind == 1 and flag(yielded, i) > 0.5)
         if not moves:
             dr_out[i] = wp.vec3()
             return

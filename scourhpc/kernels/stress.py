@@ -14,6 +14,7 @@ from scourhpc.effects.interface_traction import is_dragged
 from scourhpc.effects.kernel import wendland_f
 from scourhpc.effects.layer import FieldSet, PassTypes
 from scourhpc.effects.les import smagorinsky_nu
+from scourhpc.effects.particles import flag
 from scourhpc.effects.pore_pressure import effective_pressure, pore_pressure
 from scourhpc.effects.rheology import capped_viscosity, hbp_viscosity
 from scourhpc.effects.viscosity import pack_a, pack_b, second_invariant, strain_rate
@@ -98,6 +99,7 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
     IFV = plan.interface_viscosity
     ITR = plan.interface_traction
     DIM = plan.dim
+    FLAGS = "yield_next" in fields.full  # otherwise every flag is 1 (1-element placeholders)
     image = make_image(plan.periodic_x)
     terms = [t for _, t in fields.stress_terms]
     slots = {k: v for t in terms for k, v in t.acc.items()}
@@ -223,7 +225,7 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
         tif = float(0.0)
         if wp.static(ITR):
             tif = tau_if[i]
-        mu, yld = constitutive(eps, eps_all, row, p4[3], v4[3], a, sim, acc[i], tif, yielded[i], decide)
+        mu, yld = constitutive(eps, eps_all, row, p4[3], v4[3], a, sim, acc[i], tif, flag(yielded, i), decide)
         tau = (2.0 * mu) * eps  # eq. 3.13 with the particle's own viscosity
         out.tau_a[i] = pack_a(tau)
         out.tau_b[i] = pack_b(tau)
@@ -233,7 +235,8 @@ def make_stress(plan: Plan, opts: dict, fields: FieldSet, registered: tuple) -> 
         moving = row.mobile * (1.0 - row.sed * (1.0 - wp.max(yld, a.feel)))
         out.nu_dt[i] = moving * mu / p4[3]
         out.mu_eff[i] = mu
-        out.yield_next[i] = yld
+        if wp.static(FLAGS):
+            out.yield_next[i] = yld
         store(i, out, a)
 
     stress.scour_structs = {"out": Out}

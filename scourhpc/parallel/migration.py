@@ -76,12 +76,7 @@ class Migration:
                 sidx = self.buf.scratch("stay_idx", wp.int32, n_stay)
                 if n_stay:
                     wp.launch(compact_index, n, inputs=[stay, sscan, 0], outputs=[sidx], device=self.device)
-                for f in st.fields:
-                    src, dst = getattr(st, f), st.spare[f]
-                    if n_stay:
-                        wp.launch(gather, n_stay, inputs=[src, sidx], outputs=[dst], device=self.device)
-                    setattr(st, f, dst)
-                    st.spare[f] = src
+                st.reorder(sidx, n_stay)  # through the step arena's scratch (model.py State)
             if self.buf.cuda:
                 wp.synchronize_device(self.device)
             t1 = time.perf_counter()

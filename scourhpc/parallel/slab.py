@@ -118,7 +118,7 @@ class Slab(Halos, Migration, OverlapBand, Serial):
 
     def make_cells(self, model, state, particles: Particles) -> SlabCellList:
         id_bits = max(1, int(particles.id.max()).bit_length()) if particles.n else 1
-        return SlabCellList(state.capacity, model.grid_shape, model.device, id_bits)
+        return SlabCellList(state.capacity, model.grid_shape, model.device, id_bits, arena=state)
 
     def make_monitor(self, solver, particles: Particles) -> ParallelMonitor:
         return ParallelMonitor(solver, self, particles)  # the serial checks, decided together by every rank

@@ -19,9 +19,10 @@ class ParallelState(State):
     """State plus a `ghost` flag (0 owned, 1 halo) that travels with every permutation."""
 
     FIELDS = (*State.FIELDS, "ghost")
+    SORT_KEY = wp.int64  # SlabCellList's (cell, id) keys
 
     def _alloc(self, cap: int) -> None:
-        self.ghost = wp.zeros(cap, dtype=wp.int32, device=self.device)  # before super(): spare[] copies dtypes
+        self.ghost = wp.zeros(cap, dtype=wp.int32, device=self.device)  # before super(): the scratch's width
         super()._alloc(cap)
 
     def load(self, p: Particles) -> None:
@@ -48,19 +49,14 @@ class ParallelState(State):
 class SlabCellList(CellList):
     """Cell sort on 64-bit keys (cell << id_bits | id): cell order with the particle id as tie-break."""
 
-    def __init__(self, capacity: int, grid_shape: tuple[int, int, int], device, id_bits: int):
+    KEY = wp.int64
+
+    def __init__(self, capacity: int, grid_shape: tuple[int, int, int], device, id_bits: int, arena=None):
         self.id_bits = id_bits
-        super().__init__(capacity, grid_shape, device)
+        super().__init__(capacity, grid_shape, device, arena)
         self.key_bits = id_bits + max(1, int(self.ncells).bit_length())
         if self.key_bits > 63:
             raise RuntimeError(f"sort keys need {self.key_bits} bits (> 63): too many cells or particle ids")
-
-    def reserve(self, n: int) -> None:
-        if n <= self.capacity:
-            return
-        self.capacity = max(n, int(self.capacity * 1.25))
-        self.keys = wp.zeros(2 * self.capacity, dtype=wp.int64, device=self.device)
-        self.order = wp.zeros(2 * self.capacity, dtype=wp.int32, device=self.device)
 
     def sort(self, pos: wp.array, ids: wp.array, n: int, grid) -> wp.array:  # type: ignore[override]
         self.reserve(n)

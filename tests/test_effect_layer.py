@@ -14,10 +14,14 @@ def _fields(name):
 def test_a_water_scene_carries_no_sediment_fields():
     f = _fields("dambreak2d")
     assert {"tau_a", "tau_b", "mu_eff", "uvisc"} <= f.full  # the stress form
-    assert not {"conc", "anchor", "anchor_next", "tau_if"} & f.full  # 1-element placeholders
-    assert f.travel == ("posd", "rhod", "pos", "vel", "phase", "id", "yielded", "mirror")
-    assert f.refresh == ("pos", "vel", "yielded", "acc")
-    assert set(f.post_stress) == {"yielded", "tau_a", "tau_b", "mu_eff"}
+    # 1-element placeholders: the sediment's fields, the yield flags (all 1 without a yield criterion) and the
+    # density's step-start copy (only the mirror-pressure walls overwrite rhod within a step)
+    assert not {"conc", "anchor", "anchor_next", "tau_if", "yielded", "yield_next", "rhod0"} & f.full
+    assert f.travel == ("posd", "rhod", "pos", "vel", "phase", "id", "mirror")
+    assert f.refresh == ("pos", "vel", "acc")
+    assert set(f.post_stress) == {"tau_a", "tau_b", "mu_eff"}
+    # written within a step before they are read: the State's step arena
+    assert {x.name for x in f.step} == {"vel0", "acc", "drho", "tau_a", "tau_b", "nu_dt", "uvisc", "mu_eff"}
     assert [s.key for s in f.snapshots] == ["position", "velocity", "density", "pressure", "phase", "id",
                                             "wall_mirror"]
 

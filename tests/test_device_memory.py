@@ -65,7 +65,7 @@ def test_arena_regions_disjoint():
     _, st, cells = _built("dambreak2d", [])
     step = [getattr(st, f.name) for f in st.model.fields.step]
     spans = sorted(_span(a) for a in step)
-    for (a0, a1), (b0, _) in zip(spans, spans[1:]):
+    for (_, a1), (b0, _) in zip(spans, spans[1:]):
         assert a1 <= b0
     lo, hi = st.arena.ptr, st.arena.ptr + st.arena.capacity
     assert all(lo <= a0 and a1 <= hi for a0, a1 in spans)

@@ -116,7 +116,9 @@ class Halos:
             self.recv_counts = self.comm.alltoall(self.send_counts)
         nr = int(self.recv_counts.sum())
         st.reserve(n_own + nr)
-        self._transfer(tuple(f for f in st.fields if f not in ("posd", "ghost")), self._send_idx, self._append)
+        # posd too: the predictor takes the halos' half step from it (it leaves posd at the step start,
+        # kernels/integrate.py), and the overlapped corrector evaluates on those stale halo positions
+        self._transfer(tuple(f for f in st.fields if f != "ghost"), self._send_idx, self._append)
         self._stale = False
         if nr:
             st.ghost[n_own : n_own + nr].fill_(1)

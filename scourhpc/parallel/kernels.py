@@ -156,16 +156,18 @@ def depth_in_slab(x: wp.float64, lo: wp.float64, hi: wp.float64) -> wp.float64:
 
 
 @wp.kernel
-def band_flags(posd: wp.array(dtype=wp.vec3d), ghost: wp.array(dtype=wp.int32), axis: int, lo: wp.float64,
-               hi: wp.float64, d_band: wp.float64, d_sub: wp.float64, flag_b: wp.array(dtype=wp.int32),
+def band_flags(pos: wp.array(dtype=wp.vec4), origin: wp.float64, ghost: wp.array(dtype=wp.int32), axis: int,
+               lo: wp.float64, hi: wp.float64, d_band: wp.float64, d_sub: wp.float64, flag_b: wp.array(dtype=wp.int32),
                flag_s: wp.array(dtype=wp.int32)):
     """flag_b: the band whose results are redone (halos, and owned particles within d_band of a face);
-    flag_s: the band's sub-problem (halos, and owned particles within d_sub > d_band), a superset of flag_b."""
+    flag_s: the band's sub-problem (halos, and owned particles within d_sub > d_band), a superset of flag_b.
+    Depths from the positions the corrector's evaluation reads (pos, the half step, + the grid origin along the
+    axis): posd holds the step start until the corrector (kernels/integrate.py)."""
     i = wp.tid()
     fb = int(1)
     fs = int(1)
     if ghost[i] == 0:
-        d = depth_in_slab(posd[i][axis], lo, hi)
+        d = depth_in_slab(wp.float64(pos[i][axis]) + origin, lo, hi)
         if d >= d_band:
             fb = 0
         if d >= d_sub:

@@ -103,7 +103,8 @@ class OverlapBand:
             d_band, d_sub = self._band_widths()
             lo, hi = decomp.slab_extent(self.cuts, self.comm.rank, self.period, self.extent[0])
             fb, fs = self.buf.scratch("band_fb", wp.int32, n), self.buf.scratch("band_fs", wp.int32, n)
-            wp.launch(band_flags, n, inputs=[st.posd, st.ghost, self.axis, lo, hi, d_band, d_sub], outputs=[fb, fs],
+            wp.launch(band_flags, n, inputs=[st.pos, float(self.model.origin[self.axis]), st.ghost, self.axis, lo, hi,
+                                             d_band, d_sub], outputs=[fb, fs],
                       device=self.device)
             sb, ss, n_b, n_s = scan_flags(self.buf, ("band_sb", "band_ss"), (fb, fs), n, self.device)
             s_idx = self.buf.scratch("band_s_idx", wp.int32, n_s)

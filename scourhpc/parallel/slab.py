@@ -5,7 +5,7 @@ The neighbour search appends read-only halo copies of the partners' particles wi
 then sorts owned + halo together by (cell, id); a `ghost` flag, permuted with the particles, tells them apart
 ("expanded"). The serial step (stepper.py) runs unchanged; this strategy fills its hooks:
 
-  neighbours    halo build (every State field but posd) + (cell, id) sort (halos.py)
+  neighbours    halo build (every travelling State field) + (cell, id) sort (halos.py)
   evaluate      halo refresh (model.fields.refresh) when a predictor ran since the last evaluation, then the serial
                 evaluation (kernels/evaluate.py). Halo values that a pass computes and a later pass reads from
                 neighbours (tau, yield flags, ...) are made exact in one of two ways (config.py, SCOURHPC_HALO_MODE):

@@ -266,9 +266,13 @@ class State:
         n, dim = self.n, self.model.scene.dim
         read: dict[str, np.ndarray] = {}
         out = {}
+        cpu = not str(self.model.device).startswith("cuda")
         for s in self.model.fields.snapshots:
             if s.field not in read:
-                read[s.field] = getattr(self, s.field).numpy()[:n]
+                a = getattr(self, s.field).numpy()[:n]
+                # a CPU array's numpy() is a view of the live buffer, which the next sort overwrites in place (one
+                # scratch for the permutation): the host copy must not change under its reader
+                read[s.field] = a.copy() if cpu else a
             out[s.key] = s.convert(read[s.field], dim)
         return out
 

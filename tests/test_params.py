@@ -64,7 +64,7 @@ def test_phase_row_is_the_declared_columns_in_order():
     assert list(PhaseRow.vars) == [
         "rho0", "b", "gamma", "c0", "mass", "mu", "mobile", "rho_min", "delta", "kind", "sed", "alpha_dp",
         "kappa_dp", "hbp_m", "hbp_n", "b_pore", "gamma_pore", "darcy", "c_threshold", "mu_liquid", "les",
-        "skel_floor", "b_floor", "mu_max", "porosity"]
+        "skel_floor", "b_floor", "mu_max", "porosity", "wet_phase"]
 
 
 def test_the_phase_table_takes_declared_values_and_fills():

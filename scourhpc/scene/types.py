@@ -59,6 +59,7 @@ class Wall:
     layers: int  # 0 = enough to cover the kernel support
     name: str = ""
     velocity: tuple[float, ...] = ()  # prescribed (a moving box: a lifted gate); () or zeros = at rest
+    active: bool = True  # inactive walls are dropped at validation: every Wall of a Scene is built
 
 
 @dataclass

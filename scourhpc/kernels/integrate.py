@@ -9,7 +9,8 @@ the grid origin, so a flume 30 m from the origin keeps its sub-micron steps. The
 into the working copies only: posd and rhod stay at the step start, which the corrector reads (no copies of their
 own; the velocity's step start is vel0). Densities too (`rhod`): a float32
 rho ~ 1000 kg/m^3 drops increments below 3e-5 kg/m^3, which the viscous time steps of sediment flows produce.
-Walls (mobile = 0) keep their prescribed velocity and position; their density is floored at rho0 (DBC).
+Walls (mobile = 0) keep their prescribed velocity (zero, or a moving box's: a lifted gate) and move with it; their
+density is floored at rho0 (DBC).
 Unyielded sediment (yielded = 0 in a sediment row) does not deform (section 3.4.3: du/dt = 0): it moves as a
 rigid plug at the velocity the plug pass gives it (kernels/plugs.py plug_velocity) — the same mobility
 factor, from the table and the flag.
@@ -109,7 +110,8 @@ def predictor(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     up = plug(uvisc, i, plug_on, row, mob)
     u = velocity(u0, half * acc[i], row, mob, up)
     rho = dbc_density(r0 + wp.float64(half * drho[i]), row.rho_min)
-    x = x0 + wp.vec3d(half * (mob * u0 + (row.mobile - mob) * up))
+    # walls (mobile = 0) move at their prescribed velocity: zero but for a moving box (a lifted gate)
+    x = x0 + wp.vec3d(half * (mob * u0 + (row.mobile - mob) * up + (1.0 - row.mobile) * u0))
     working(i, relative(x, origin, period_x), u, rho, row, pos, vel)
 
 
@@ -133,5 +135,5 @@ def corrector(posd: wp.array(dtype=wp.vec3d), pos: wp.array(dtype=wp.vec4), vel:
     if rho0_on != 0:
         r0 = rhod0[i]
     rho = dbc_density(r0 + wp.float64(dt * drho[i]), row.rho_min)
-    x = posd[i] + wp.vec3d(dt * (mob * u_half + (row.mobile - mob) * up))  # walls do not move
+    x = posd[i] + wp.vec3d(dt * (mob * u_half + (row.mobile - mob) * up + (1.0 - row.mobile) * u0))
     store(i, x, u, rho, row, origin, period_x, posd, rhod, pos, vel)

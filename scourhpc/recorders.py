@@ -1,10 +1,11 @@
 """Recorders: water-level gauges, pressure probes, surge front, bed profiles, snapshots.
 
 Sampling runs on the device (kernels/sampling.py) over the rank's particles; the host turns kernel sums into
-levels. Water level / free surface: the highest height where the SPH-interpolated fluid fraction
-sum_j V_j W (liquid + sediment), divided by the share of the support the walls leave (1 - wall fraction), crosses
-1/2 on a vertical line, linearly interpolated between samples dx/2 apart (a dry line reports the top of the floor:
-the lowest wall layer it crosses). Bed level: the same with the sediment fraction. Pressure:
+levels. Water level / free surface (levels.py, scene key output.gauge_mode): from the SPH-interpolated fluid
+fraction sum_j V_j W (liquid + sediment), divided by the share of the support the walls leave (1 - wall
+fraction), on a vertical line sampled dx/2 apart: the top of the continuous column on the floor ("column"), the
+highest 1/2 crossing ("highest") or the integrated depth ("depth"); a dry line reports the top of the floor (the
+lowest wall layer it crosses). Bed level: the highest 1/2 crossing of the sediment fraction. Pressure:
 Shepard-normalised sum_j p_j V_j W / sum_j V_j W over fluid particles (0 Pa where no fluid is near). Wall
 sensors ([[wall_probes]], wallprobes.py): the same sums at points off a wall face, queued on the device at each
 sensor's own rate and read once per buffer.
@@ -21,34 +22,8 @@ import warp as wp
 from scourhpc import __version__
 from scourhpc.io import GaugeWriter, ProfileWriter
 from scourhpc.kernels.sampling import front_position, sample_points
+from scourhpc.levels import column_levels, crossing_height, floor_top  # noqa: F401 (crossing_height, floor_top: re-exported)
 from scourhpc.model import Model
-
-
-def crossing_height(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> float:
-    """Highest z where f crosses `level` from above (going up), linear between samples; NaN if f < level."""
-    above = np.nonzero(f >= level)[0]
-    if len(above) == 0:
-        return float("nan")
-    k = above[-1]
-    if k == len(f) - 1:
-        return float(z[k])
-    f0, f1 = f[k], f[k + 1]
-    return float(z[k] + (z[k + 1] - z[k]) * (f0 - level) / (f0 - f1))
-
-
-def floor_top(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> float:
-    """Top of the lowest solid layer: where f first drops below `level` going up from the first sample >= level
-    (a tank's lid above is ignored); NaN if the line meets no wall."""
-    inside = np.nonzero(f >= level)[0]
-    if len(inside) == 0:
-        return float("nan")
-    k = inside[0]
-    while k + 1 < len(f) and f[k + 1] >= level:
-        k += 1
-    if k == len(f) - 1:
-        return float(z[k])
-    f0, f1 = f[k], f[k + 1]
-    return float(z[k] + (z[k + 1] - z[k]) * (f0 - level) / (f0 - f1))
 
 
 class Sampler:
@@ -73,12 +48,14 @@ class Sampler:
 
 
 class Columns:
-    """Vertical sample lines at horizontal positions (n_lines, dim-1): fluid, sediment and wall fractions."""
+    """Vertical sample lines at horizontal positions (n_lines, dim-1): fluid, sediment and wall fractions; water
+    levels under `mode` (levels.py: "highest", "column" or "depth"; default the scene's output.gauge_mode)."""
 
-    def __init__(self, model: Model, horizontal: np.ndarray):
+    def __init__(self, model: Model, horizontal: np.ndarray, mode: str | None = None):
         s = model.scene
         v = s.vertical
         dz = 0.5 * s.dx
+        self.mode = mode or s.output.gauge_mode
         self.z = np.arange(s.domain_min[v], s.domain_max[v] + 0.5 * dz, dz)
         self.nl = len(horizontal)
         pts = np.zeros((self.nl, len(self.z), s.dim))
@@ -88,20 +65,10 @@ class Columns:
         self.sampler = Sampler(model, pts.reshape(-1, s.dim))
 
     def levels(self, state, starts) -> tuple[np.ndarray, np.ndarray]:
-        """(free-surface height, bed height) per line; dry lines give the wall top, NaN if nothing at all."""
+        """(free-surface height under self.mode, bed height) per line; dry lines give the wall top, NaN if nothing
+        at all."""
         s = self.sampler.sums(state, starts).reshape(self.nl, len(self.z), 4)
-        # fractions of the space the walls leave: next to a wall the kernel support is half wall, and the plain
-        # fluid fraction (~0.5 there) put a line on an end wall's face below its water (inside walls: 0)
-        free = 1.0 - s[..., 2]
-        share = np.where(free > 0.25, 1.0 / np.maximum(free, 0.25), 0.0)
-        fluid = (s[..., 0] + s[..., 1]) * share
-        sed = s[..., 1] * share
-        surf = np.array([crossing_height(self.z, fluid[k]) for k in range(self.nl)])
-        bed = np.array([crossing_height(self.z, sed[k]) for k in range(self.nl)])
-        wall = np.array([floor_top(self.z, s[k, :, 2]) for k in range(self.nl)])
-        surf = np.where(np.isnan(surf), wall, surf)
-        bed = np.where(np.isnan(bed), wall, bed)
-        return surf, bed
+        return column_levels(self.z, s, self.mode)
 
 
 class Recorders:
@@ -124,7 +91,7 @@ class Recorders:
             probe_names=[p.name for p in s.probes],
             probe_xyz=np.array([p.position for p in s.probes]).reshape(-1, s.dim),
             has_front=s.output.front, front_of="liquid" if self.front_kind == 0 else "sediment",
-            attrs={"dx": s.dx, "h": s.h}, wall_probes=s.wall_probes) if write else None
+            attrs={"dx": s.dx, "h": s.h}, wall_probes=s.wall_probes, level_mode=s.output.gauge_mode) if write else None
         self.walls = None
         if s.wall_probes:
             from scourhpc.wallprobes import WallSensors
@@ -146,7 +113,7 @@ class Recorders:
                     f"{run_dir}/profiles.nc", scene_name=s.name, version=__version__,
                     section_names=[sec.name for sec in s.sections],
                     section_y=np.array([sec.y for sec in s.sections], float), x=self.profile_x,
-                    attrs={"dx": s.dx})
+                    attrs={"dx": s.dx}, level_mode=s.output.gauge_mode)
 
     def front(self, state, starts) -> float:
         m = self.model

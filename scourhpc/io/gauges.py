@@ -41,14 +41,17 @@ class GaugeWriter:
         attrs: dict[str, Any] | None = None,
         front_of: str = "liquid",
         wall_probes: list | None = None,
+        level_mode: str | None = None,
     ) -> None:
         """`wall_probes`: the scene's scene.WallProbe entries (name, position, normal, diameter, interval,
-        filter_window, offset), written on dimension `wall_probe` against `wall_time`."""
+        filter_window, offset), written on dimension `wall_probe` against `wall_time`. `level_mode`: how the water
+        levels were read (scourhpc/levels.py), the `mode` attribute of water_level."""
         if dim not in (2, 3):
             raise ValueError(f"GaugeWriter: dim must be 2 or 3, got {dim}")
         self.path = os.fspath(path)
         self.dim = dim
         self.has_front = bool(has_front)
+        self.level_mode = level_mode
         self.front_of = front_of  # the phase kind whose front is recorded (sediment in a dry collapse)
         gauge_xy = np.asarray(gauge_xy, dtype=np.float64)
         if dim == 2 and gauge_xy.ndim == 1:
@@ -178,7 +181,8 @@ class GaugeWriter:
             data_vars["water_level"] = (
                 ("time", "gauge"),
                 level,
-                {"units": "m", "long_name": "free-surface elevation at water-level gauge"},
+                {"units": "m", "long_name": "free-surface elevation at water-level gauge",
+                 **({"mode": self.level_mode, "mode_ref": "scourhpc/levels.py"} if self.level_mode else {})},
             )
         if self.probe_names:
             coords["probe"] = (

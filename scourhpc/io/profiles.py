@@ -24,8 +24,11 @@ class ProfileWriter:
         section_y: np.ndarray,
         x: np.ndarray,
         attrs: dict[str, Any] | None = None,
+        level_mode: str | None = None,
     ) -> None:
+        """`level_mode`: how free_surface was read (scourhpc/levels.py), its `mode` attribute."""
         self.path = os.fspath(path)
+        self.level_mode = level_mode
         # NaN section_y is legitimate in 2-D, where a section has no cross-stream position.
         self.section_y = np.asarray(section_y, dtype=np.float64).reshape(-1)
         self.section_names = check_names("ProfileWriter sections", section_names, self.section_y.size)
@@ -85,7 +88,9 @@ class ProfileWriter:
         }
         data_vars = {
             "bed_level": (dims, bed, {"units": "m", "long_name": "sediment-water interface height"}),
-            "free_surface": (dims, surface, {"units": "m", "long_name": "free-surface height"}),
+            "free_surface": (dims, surface, {"units": "m", "long_name": "free-surface height",
+                                             **({"mode": self.level_mode, "mode_ref": "scourhpc/levels.py"}
+                                                if self.level_mode else {})}),
         }
         return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self._attrs))
 

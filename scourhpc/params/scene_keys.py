@@ -54,6 +54,10 @@ SCENE: list[Param] = [
           "Output.profile_x", length="2"),
     Param("output.log_interval", float, 5.0, "s", "wall-clock time between progress log lines",
           "Output.log_interval", POSITIVE),
+    Param("output.gauge_mode", str, "column", "", "water level on a gauge line / profile x (scourhpc/levels.py): "
+          "top of the continuous column on the floor (splash above an air gap ignored), highest 1/2 crossing of the "
+          "fluid fraction, or floor + integrated fluid fraction", "Output.gauge_mode",
+          choices=("column", "highest", "depth"), sweep=False),
     Param("output.front_position", bool, False, "", "write the surge front position beside the gauges",
           "Output.front"),
     *(Param(f"physics.{k}", bool, Derived("true with a sediment phase", lambda c: c["has_sediment"]), "",

@@ -98,6 +98,7 @@ class Output:
     profile_x: tuple[float, float] | None  # x range of profiles (None = domain)
     log_interval: float
     front: bool  # write front_position
+    gauge_mode: str  # water level on a line: "column" | "highest" | "depth" (levels.py)
 
 
 @dataclass

@@ -1,0 +1,118 @@
+"""Water level on a vertical sample line from the SPH fractions on it (gauges.nc water_level, profiles.nc
+free_surface): one function, three modes (scene key output.gauge_mode, issue 27).
+
+The line's samples z (going up, evenly spaced) carry the kernel sums of sampling.py: fluid sum_j V_j W over liquid
++ sediment, sediment alone, and the wall fraction. Fluid and sediment are divided by the share of the support the
+walls leave (1 - wall fraction; 0 inside walls), so they read ~1 in water next to a wall as well as in the bulk.
+
+- "highest": the highest z where the fluid fraction crosses 1/2 (linear between samples). A splash sheet or a
+  drop above the water is the reading when its fraction reaches 1/2.
+- "column": the top of the continuous water column on the floor: going up from the floor top, the first z where the
+  fluid fraction falls below 1/2. What lies above an air gap (splash, sheets, a jet) is not the water level.
+- "depth": floor top + the integral of the fluid fraction along the line above the floor (volume per unit area: no
+  threshold; splash counts as depth; a partly wet line reads its equivalent depth).
+
+The floor top is the top of the lowest solid layer the line crosses (floor_top, the wall fraction's 1/2 crossing).
+A dry line reads the floor top in every mode; a line that meets no wall reads NaN when dry.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+MODES = ("highest", "column", "depth")
+
+
+def _cross(z: np.ndarray, f: np.ndarray, k: int, level: float) -> float:
+    """Height where f crosses `level` between samples k (>= level) and k + 1 (< level), linear."""
+    if k == len(f) - 1:
+        return float(z[k])
+    f0, f1 = f[k], f[k + 1]
+    return float(z[k] + (z[k + 1] - z[k]) * (f0 - level) / (f0 - f1))
+
+
+def crossing_height(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> float:
+    """Highest z where f crosses `level` from above (going up), linear between samples; NaN if f < level."""
+    above = np.nonzero(f >= level)[0]
+    if len(above) == 0:
+        return float("nan")
+    return _cross(z, f, int(above[-1]), level)
+
+
+def floor_top(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> float:
+    """Top of the lowest solid layer: where f first drops below `level` going up from the first sample >= level
+    (a tank's lid above is ignored); NaN if the line meets no wall."""
+    inside = np.nonzero(f >= level)[0]
+    if len(inside) == 0:
+        return float("nan")
+    k = int(inside[0])
+    while k + 1 < len(f) and f[k + 1] >= level:
+        k += 1
+    return _cross(z, f, k, level)
+
+
+def column_top(z: np.ndarray, f: np.ndarray, floor: float, level: float = 0.5) -> float:
+    """Top of the continuous column on the floor: going up from `floor`, the first z where f falls below `level`
+    (linear); `floor` itself when the first sample above it is below `level` (dry). Without a floor (NaN) the
+    column starts at the lowest sample >= level (NaN if there is none)."""
+    if np.isnan(floor):
+        wet = np.nonzero(f >= level)[0]
+        if len(wet) == 0:
+            return float("nan")
+        k0 = int(wet[0])
+    else:
+        k0 = int(np.searchsorted(z, floor, side="right"))  # the first sample above the floor top
+        if k0 >= len(z) or f[k0] < level:
+            return float(floor)
+    below = np.nonzero(f[k0:] < level)[0]
+    if len(below) == 0:
+        return float(z[-1])
+    return _cross(z, f, k0 + int(below[0]) - 1, level)
+
+
+def integrated_depth(z: np.ndarray, f: np.ndarray, floor: float) -> float:
+    """`floor` + the integral of f (clipped at 0) from `floor` to the top of the line, f linear between samples
+    and, below the first sample above the floor, equal to it (the samples inside the wall carry no fluid).
+    Without a floor (NaN): the integral from the line's bottom, added to it, NaN where f is 0 throughout."""
+    f = np.maximum(f, 0.0)
+    if np.isnan(floor):
+        if not np.any(f > 0):
+            return float("nan")
+        return float(z[0] + np.trapezoid(f, z))
+    k0 = int(np.searchsorted(z, floor, side="right"))
+    if k0 >= len(z):
+        return float(floor)
+    return float(floor + f[k0] * (z[k0] - floor) + np.trapezoid(f[k0:], z[k0:]))
+
+
+def water_level(z: np.ndarray, fluid: np.ndarray, floor: float, mode: str = "column") -> float:
+    """The water level of one line under `mode` (MODES): fluid is the wall-corrected fluid fraction at z, floor the
+    line's floor top (NaN: none). A dry line reads the floor top."""
+    if mode == "highest":
+        h = crossing_height(z, fluid)
+        return floor if np.isnan(h) else h
+    if mode == "column":
+        return column_top(z, fluid, floor)
+    if mode == "depth":
+        return integrated_depth(z, fluid, floor)
+    raise ValueError(f"gauge mode {mode!r}: use one of {', '.join(MODES)}")
+
+
+def fractions(sums: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kernel sums (..., 4: fluid, sediment, wall, pressure) -> wall-corrected fluid and sediment fractions, and
+    the wall fraction. Next to a wall the support is half wall and the plain fluid fraction (~0.5 there) put a
+    line on an end wall's face below its water; the share is 0 inside walls (free share < 1/4)."""
+    free = 1.0 - sums[..., 2]
+    share = np.where(free > 0.25, 1.0 / np.maximum(free, 0.25), 0.0)
+    return (sums[..., 0] + sums[..., 1]) * share, sums[..., 1] * share, sums[..., 2]
+
+
+def column_levels(z: np.ndarray, sums: np.ndarray, mode: str = "column") -> tuple[np.ndarray, np.ndarray]:
+    """(water level under `mode`, bed level) of lines (n_lines, len(z), 4) of kernel sums. The bed is the highest
+    1/2 crossing of the sediment fraction in every mode; dry lines give the floor top, NaN if no wall either."""
+    fluid, sed, wall = fractions(sums)
+    floors = np.array([floor_top(z, wall[k]) for k in range(len(sums))])
+    surf = np.array([water_level(z, fluid[k], floors[k], mode) for k in range(len(sums))])
+    bed = np.array([crossing_height(z, sed[k]) for k in range(len(sums))])
+    bed = np.where(np.isnan(bed), floors, bed)
+    return surf, bed

@@ -56,6 +56,7 @@ class Columns:
         v = s.vertical
         dz = 0.5 * s.dx
         self.mode = mode or s.output.gauge_mode
+        self.skin = 2.0 * s.h  # the kernel support: where it meets the floor the fluid fraction dips (levels.py)
         self.z = np.arange(s.domain_min[v], s.domain_max[v] + 0.5 * dz, dz)
         self.nl = len(horizontal)
         pts = np.zeros((self.nl, len(self.z), s.dim))
@@ -68,7 +69,7 @@ class Columns:
         """(free-surface height under self.mode, bed height) per line; dry lines give the wall top, NaN if nothing
         at all."""
         s = self.sampler.sums(state, starts).reshape(self.nl, len(self.z), 4)
-        return column_levels(self.z, s, self.mode)
+        return column_levels(self.z, s, self.mode, skin=self.skin)
 
 
 class Recorders:

@@ -89,6 +89,25 @@ def test_column_full_to_the_top_of_the_line():
     assert water_level(Z, f, 0.0, "depth") == pytest.approx(Z[-1])
 
 
+def test_wall_deficit_next_to_the_floor():
+    """Next to the floor the fraction dips (0.25 at the floor, linear to 1 at 0.06 m: the boundary particles hold
+    the fluid off) under a 0.3 m column. With a skin of 0.1 m, column reads 0.3 and depth counts the band as full
+    (0.3); without a skin column reads the floor dry and depth loses the band's deficit
+    (int_0^0.06 (1 - f) = 0.06 * 0.75 / 2 = 0.0225). Highest sees no deficit.
+    A drop beyond the skin over a dry floor stays dry."""
+    col = np.clip((0.32 - Z) / 0.04, 0.0, 1.0)
+    f = np.where(Z < 0, 0.0, np.minimum(col, 0.25 + 0.75 * np.clip(Z / 0.06, 0.0, 1.0)))
+    assert water_level(Z, f, 0.0, "column", skin=0.1) == pytest.approx(0.30, abs=1e-9)
+    assert water_level(Z, f, 0.0, "depth", skin=0.1) == pytest.approx(0.30, abs=1e-9)
+    assert water_level(Z, f, 0.0, "highest", skin=0.1) == pytest.approx(0.30, abs=1e-9)
+    assert water_level(Z, f, 0.0, "column") == 0.0
+    # ... less 0.0225, plus 0.01 * (0.375 - 0.3125): below the first sample (0.01 m) f is taken as that sample's
+    assert water_level(Z, f, 0.0, "depth") == pytest.approx(0.30 - 0.0225 + 0.000625, abs=1e-9)
+    drop = np.where((Z >= 0.2 - 1e-9) & (Z <= 0.25 + 1e-9), 1.0, 0.0)
+    assert water_level(Z, drop, 0.0, "column", skin=0.1) == 0.0
+    assert water_level(Z, drop, 0.0, "depth", skin=0.1) == pytest.approx(0.06, abs=1e-9)  # 0.05 + 0.01
+
+
 def test_unknown_mode():
     with pytest.raises(ValueError, match="gauge mode"):
         water_level(Z, splash(), 0.0, "top")

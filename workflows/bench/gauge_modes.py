@@ -61,11 +61,14 @@ def run_one(dx: float, end: float, device: str, out: Path, sets: list[str], work
     start = float(s.time)
     times, sums, zs = [], [], []
 
-    def save() -> None:
+    def save() -> None:  # atomic: a run killed mid-write keeps the previous file
         if times:
-            np.savez_compressed(path, time=np.asarray(times), z=zs[0], dx=dx, start=start, particles=s.state.n,
+            tmp = path.with_name(path.stem + ".tmp.npz")
+            np.savez_compressed(tmp, time=np.asarray(times), z=zs[0], dx=dx, h=scene.h, start=start,
+                                particles=s.state.n,
                                 sums=np.asarray(sums).reshape(len(times), len(scene.gauges), len(zs[0]), 4),
                                 gauges=np.array([g.name for g in scene.gauges]))
+            os.replace(tmp, path)
 
     class Keep(Recorders):  # the same sums the gauges turn into levels, kept raw
         def sample_gauges(self, t, state, starts):
@@ -87,7 +90,13 @@ def run_one(dx: float, end: float, device: str, out: Path, sets: list[str], work
     print(json.dumps({"dx": dx, "particles": int(s.state.n), "from": start, "to": float(s.time),
                        "steps": info["steps"], "wall_s": round(wall, 1), "status": info["status"],
                        "device": device}), flush=True)
+    if info["status"] != "completed":
+        raise Stopped(f"dx {dx:g}: {info['status']} at t = {s.time:.4g} s; run the same command again to continue")
     return sorted(out.glob(f"gauge_sums_dx{dx:g}_seg*.npz"))
+
+
+class Stopped(RuntimeError):
+    """A run ended before its end time (timeout's SIGTERM): the next dx is not started, no table is written."""
 
 
 def load_sums(paths: list[Path]) -> dict:
@@ -112,7 +121,8 @@ def levels_of(paths: list[Path]) -> dict:
     d = load_sums(paths)
     path = paths[0]
     s = d["sums"].astype(np.float64)
-    out = {m: np.stack([column_levels(d["z"], st, m)[0] for st in s]) for m in MODES}
+    h = float(d["h"]) if "h" in d else 1.732 * float(d["dx"])  # dambreak3d's h; the skin the recorders give: 2h
+    out = {m: np.stack([column_levels(d["z"], st, m, skin=2.0 * h)[0] for st in s]) for m in MODES}
     r = {"time": d["time"], "dx": float(d["dx"]), "gauges": [str(g) for g in d["gauges"]], "levels": out,
          "particles": int(d["particles"])}
     nc = path.parent / f"dambreak3d_dx{float(d['dx']):g}_gauges.nc"
@@ -189,7 +199,11 @@ def main() -> None:
         out = Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
         work = Path(a.work) if a.work else None
-        paths = [p for dx in a.dx for p in run_one(dx, a.end, a.device, out, a.set, work, a.snapshot_interval)]
+        try:
+            paths = [p for dx in a.dx for p in run_one(dx, a.end, a.device, out, a.set, work, a.snapshot_interval)]
+        except Stopped as e:
+            print(f"stopped: {e}", flush=True)
+            raise SystemExit(3) from None
         text = table(paths)
         (out / "gauge_modes.md").write_text(text + "\n")
         print(text)

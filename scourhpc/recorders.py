@@ -22,7 +22,7 @@ import warp as wp
 from scourhpc import __version__
 from scourhpc.io import GaugeWriter, ProfileWriter
 from scourhpc.kernels.sampling import front_position, sample_points
-from scourhpc.levels import column_levels, crossing_height, floor_top  # noqa: F401 (crossing_height, floor_top: re-exported)
+from scourhpc.levels import column_levels, crossing_height, floor_top  # noqa: F401 (the last two: re-exported)
 from scourhpc.model import Model
 
 

@@ -3,7 +3,8 @@ sediment phase, sampled at output.profile_times.
 
 Each column is a recorders.Columns line: the same kernel sums (kernels/sampling.py) at points dx/2 apart, the same
 fractions and crossings (free surface: fluid fraction 1/2; bed: sediment fraction 1/2; a dry line: the floor top),
-computed here for all lines at once (`column_levels`, tested equal to `Columns.levels`). The cost is bounded:
+computed for all lines at once (levels.column_levels, the gauges' and profiles' own rules; the free surface in
+output.gauge_mode). The cost is bounded:
 only the heights of output.bed_map_z are sampled (default: the domain's bottom to the highest fluid block's top
 + 4 h, not the whole domain), and the points go to the device in launches of at most `CHUNK_POINTS`, so the map
 holds no device memory between samples. Under MPI (parallel/recorders.py) each rank samples only the lines of its
@@ -16,50 +17,11 @@ import numpy as np
 
 from scourhpc import __version__
 from scourhpc.io.bedmap import BedMapWriter, cell_centres
+from scourhpc.levels import column_levels
 from scourhpc.model import Model
 from scourhpc.recorders import Sampler
 
 CHUNK_POINTS = 1 << 21  # sample points per launch (~2 M: 24 MB of positions + 32 MB of sums on the device)
-
-
-def _crossing(z: np.ndarray, f: np.ndarray, k: np.ndarray, level: float) -> np.ndarray:
-    """Height where f crosses `level` between samples k and k + 1 of each row (z[k] at the top sample), with
-    recorders.crossing_height's arithmetic."""
-    nz = len(z)
-    rows = np.arange(len(f))
-    k1 = np.minimum(k + 1, nz - 1)
-    f0, f1 = f[rows, k], f[rows, k1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        mid = z[k] + (z[k1] - z[k]) * (f0 - level) / (f0 - f1)
-    return np.where(k == nz - 1, z[k], mid)
-
-
-def crossing_heights(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> np.ndarray:
-    """recorders.crossing_height of every row of f (n, nz): the highest crossing of `level`; NaN where f < level."""
-    above = f >= level
-    k = len(z) - 1 - np.argmax(above[:, ::-1], axis=1)
-    return np.where(above.any(axis=1), _crossing(z, f, k, level), np.nan)
-
-
-def floor_tops(z: np.ndarray, f: np.ndarray, level: float = 0.5) -> np.ndarray:
-    """recorders.floor_top of every row of f (n, nz): the top of the lowest run of samples >= `level`."""
-    inside = f >= level
-    first = np.argmax(inside, axis=1)
-    gap = ~inside & (np.arange(len(z))[None, :] > first[:, None])
-    k = np.where(gap.any(axis=1), np.argmax(gap, axis=1) - 1, len(z) - 1)
-    return np.where(inside.any(axis=1), _crossing(z, f, k, level), np.nan)
-
-
-def column_levels(z: np.ndarray, sums: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(free surface, bed) per line from the kernel sums (n_lines, nz, 4): recorders.Columns.levels, vectorised."""
-    free = 1.0 - sums[..., 2]
-    share = np.where(free > 0.25, 1.0 / np.maximum(free, 0.25), 0.0)
-    fluid = (sums[..., 0] + sums[..., 1]) * share
-    sed = sums[..., 1] * share
-    wall = floor_tops(z, sums[..., 2])
-    surf = crossing_heights(z, fluid)
-    bed = crossing_heights(z, sed)
-    return np.where(np.isnan(surf), wall, surf), np.where(np.isnan(bed), wall, bed)
 
 
 def map_heights(model: Model) -> np.ndarray:
@@ -83,6 +45,7 @@ class BedMap:
         s = model.scene
         o = s.output
         self.model = model
+        self.mode = model.scene.output.gauge_mode  # the free surface as the gauges read it
         step = o.bed_map_dx
         x0, x1 = o.bed_map_x or (s.domain_min[0], s.domain_max[0])
         y0, y1 = o.bed_map_y or (s.domain_min[1], s.domain_max[1])
@@ -118,7 +81,7 @@ class BedMap:
             pts[:, :, :2] = self.lines[part, None, :]
             pts[:, :, 2] = self.z[None, :]
             sums = self.sampler(self.model, pts.reshape(-1, 3)).sums(state, starts).reshape(len(part), nz, 4)
-            surf[part], bed[part] = column_levels(self.z, sums)
+            surf[part], bed[part] = column_levels(self.z, sums, self.mode, skin=2.0 * self.model.scene.h)
         shape = (len(self.y), len(self.x))
         return self.reduce(surf).reshape(shape), self.reduce(bed).reshape(shape)
 

@@ -141,10 +141,9 @@ def test_volumes_of_a_scour_hole_and_a_mound():
 
 
 def test_vectorised_crossings_equal_the_column_rules():
-    """bedmap.crossing_heights / floor_tops give recorders.crossing_height / floor_top for every row, bit for bit:
+    """levels.crossing_heights / floor_tops give levels.crossing_height / floor_top for every row, bit for bit:
     random rows, rows all above or all below 1/2, a crossing at the top sample, a lid above the floor."""
-    from scourhpc.bedmap import crossing_heights, floor_tops
-    from scourhpc.recorders import crossing_height, floor_top
+    from scourhpc.levels import crossing_height, crossing_heights, floor_top, floor_tops
 
     rng = np.random.default_rng(26)
     z = np.linspace(-0.1, 0.5, 31)

@@ -107,6 +107,7 @@ class Output:
     bed_map_z: tuple[float, float] | None  # None = domain bottom to the highest block top + 4 h
     log_interval: float
     front: bool  # write front_position
+    gauge_mode: str  # water level on a line: "column" | "highest" | "depth" (levels.py)
 
 
 @dataclass

@@ -29,6 +29,10 @@ class Particles:
     # (N,) pressures of a resumed run: the float32 values the integrator stored, which an equation of state
     # evaluated again on the host need not reproduce to the bit (None: from the density)
     pressure: np.ndarray | None = None
+    # (N, dim), (N,): the leapfrog's half-step velocity and density of a resumed run (None: the next step starts
+    # the scheme; kernels/leapfrog.py)
+    velocity_half: np.ndarray | None = None
+    density_half: np.ndarray | None = None
 
     @property
     def n(self) -> int:

@@ -255,6 +255,14 @@ class State:
                 d[:n] = np.minimum(np.asarray(p.anchor, np.float64), FLOATING)
             self.anchor.assign(d)
             self.anchor_next.assign(d)
+        # kernels/leapfrog.py: the half-step velocity and density of a resumed run; without them the next step
+        # starts the scheme (u^{-1/2} from u^0)
+        self.leapfrog_start = p.velocity_half is None
+        if "vel_half" in self.model.fields.full and p.velocity_half is not None:
+            uh = np.zeros((self.capacity, 3), np.float32)
+            uh[:n, :dim] = p.velocity_half
+            self.vel_half.assign(uh)
+            self.rhod_half.assign(np.pad(np.asarray(p.density_half, np.float64), (0, self.capacity - n)))
         self.n = n
 
     def permute(self, order: wp.array) -> None:

@@ -226,7 +226,9 @@ class Monitor:
         anchor = h["plug_anchor"][keep] if "plug_anchor" in h else None
         parts = Particles(position=x[keep], velocity=h["velocity"][keep], density=h["density"][keep],
                           phase=h["phase"][keep], id=h["id"][keep], mirror=h["wall_mirror"][keep],
-                          yielded=yielded, anchor=anchor)
+                          yielded=yielded, anchor=anchor,
+                          velocity_half=h["velocity_half"][keep] if "velocity_half" in h else None,
+                          density_half=h["density_half"][keep] if "density_half" in h else None)
         st.load(parts)  # flags and path lengths go with the particles that stay
         s.neighbours()
 

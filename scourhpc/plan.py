@@ -33,6 +33,7 @@ class Plan:
     interface_viscosity: bool = False  # harmonic-mean viscosity for pairs of two phases (effects/interface_viscosity)
     mirror_boundary: bool = False  # walls take the fluid pressure at their mirror points (effects/mirror_boundary)
     wetting: bool = False  # drained sediment becomes saturated where liquid reaches it (effects/wetting.py)
+    leapfrog: bool = False  # one evaluation per step (kernels/leapfrog.py) instead of the predictor-corrector
 
     @property
     def needs_stress_pass(self) -> bool:
@@ -127,6 +128,9 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
     if wetting:
         effects.append(Effect("wetting", "wetting", "declared wets_to: a drained particle becomes " + ", ".join(
             f"{p.wets_to} ({p.name})" for p in drained if p.wets_to) + " once liquid is within its support", {}))
+    if scene.integrator == "leapfrog":
+        effects.append(Effect("leapfrog", "-", "declared scene.integrator = \"leapfrog\": kick-drift-kick, one "
+                              "evaluation per step (kernels/leapfrog.py)", {}))
     if ph.les:
         effects.append(Effect("les", "les", "declared physics.les = true: Smagorinsky, eq. 3.14", {"cs": ph.les_cs}))
     plan = Plan(les=ph.les, shifting=ph.shifting, sediment=sed, yield_dp=bool(sf.get("yield")),
@@ -137,7 +141,7 @@ def resolve(scene: Scene) -> tuple[Plan, list[Effect]]:
                 delta_hydrostatic=delta and ph.delta_sph_variant == "fourtakas" and gravity, gravity=gravity,
                 periodic_x=periodic, background_pressure=ph.background_pressure > 0.0,
                 gradient_correction=ph.gradient_correction, interface_viscosity=ph.interface_viscosity,
-                mirror_boundary=mdbc, wetting=wetting)
+                mirror_boundary=mdbc, wetting=wetting, leapfrog=scene.integrator == "leapfrog")
     return plan, effects
 
 

@@ -50,7 +50,8 @@ def particles_from_snapshot(path: str | Path, scene: Scene) -> tuple[Particles, 
                       density=fields["density"].astype(np.float64), phase=phase,
                       id=fields["id"].astype(np.int32), mirror=fields.get("wall_mirror"),
                       yielded=fields["yielded"].astype(np.float64) if "yielded" in fields else None,
-                      anchor=fields.get("plug_anchor"), pressure=fields.get("pressure"))
+                      anchor=fields.get("plug_anchor"), pressure=fields.get("pressure"),
+                      velocity_half=fields.get("velocity_half"), density_half=fields.get("density_half"))
     return parts, float(attrs["time"]), int(attrs["step"])
 
 

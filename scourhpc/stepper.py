@@ -24,6 +24,7 @@ import warp as wp
 
 from scourhpc.effects.wetting import wet_phases
 from scourhpc.kernels.integrate import corrector, predictor
+from scourhpc.kernels.leapfrog import leapfrog
 from scourhpc.kernels.reduce import DT_CODES, REDUCE_THREADS, max_force, select_dt
 
 MAX_PAIRS = 32  # device steps between host reads: at most 64
@@ -159,11 +160,12 @@ class Stepper:
         return DtReport(lim[limit], limit, bool(fm[2] > 0))
 
     def advance(self, state, cells, choose_dt=None) -> float:
-        """Neighbours, both evaluations and the predictor-corrector of one step. `choose_dt(state)` gives the dt
-        from the host (one read); without it, select_dt takes it on the device with no host read (returns nan)."""
+        """Neighbours, both evaluations and the predictor-corrector of one step (or the one evaluation of the
+        leapfrog: kernels/leapfrog.py). `choose_dt(state)` gives the dt from the host (one read); without it,
+        select_dt takes it on the device with no host read (returns nan)."""
         m, st = self.model, state
         self.neighbours(st, cells)
-        self.evaluate(st, cells, False)  # the predictor's evaluation keeps the yield flags (kernels/stress.py)
+        self.evaluate(st, cells, m.plan.leapfrog)  # the predictor's evaluation keeps the yield flags (stress.py)
         if choose_dt is None:
             with self.timer("dt"):
                 n_nu = self._max_force(st)
@@ -175,6 +177,15 @@ class Stepper:
         else:
             dt = choose_dt(st)
             self._dt_dev.fill_(dt)
+        if m.plan.leapfrog:
+            with self.timer("integrate"):
+                wp.launch(leapfrog, st.n, inputs=[st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho,
+                                                  self._dt_dev, wp.vec3d(*m.origin), m.period_x, st.rhod,
+                                                  st.vel_half, st.rhod_half, int(st.leapfrog_start)],
+                          device=self.device)
+            st.leapfrog_start = False
+            self._wet(st)
+            return dt
         args = [st.posd, st.pos, st.vel, st.phase, m.rows, st.acc, st.drho, st.yielded, st.uvisc,
                 int(m.passes.plug_velocity is not None), self._dt_dev, wp.vec3d(*m.origin), m.period_x,
                 st.vel0, st.rhod, st.rhod0, int("rhod0" in m.fields.full)]
@@ -184,10 +195,13 @@ class Stepper:
         self.evaluate(st, cells, True)
         with self.timer("integrate"):
             wp.launch(corrector, st.n, inputs=args, device=self.device)
-        if m.plan.wetting:  # effects/wetting.py: drained sediment reached by the liquid becomes saturated
-            with self.timer("wetting"):
-                wp.launch(wet_phases, st.n, inputs=[st.phase, m.rows, st.wet], device=self.device)
+        self._wet(st)
         return dt
+
+    def _wet(self, st) -> None:
+        if self.model.plan.wetting:  # effects/wetting.py: drained sediment reached by the liquid becomes saturated
+            with self.timer("wetting"):
+                wp.launch(wet_phases, st.n, inputs=[st.phase, self.model.rows, st.wet], device=self.device)
 
     def step(self, state, cells, choose_dt) -> float:
         """One host-stepped step: advance, then the particle shift (kernels/shifting_pass.py) where planned."""
@@ -203,7 +217,8 @@ class Stepper:
         """How many pairs of device steps to take now: as many as surely end before t_next — no step is longer
         than the sound limit Co h / c_max of eq. 3.9, whatever the other limits do — and within `steps_left`;
         0 means take host steps (they land on t_next exactly)."""
-        if self.device_steps == "off" or self.shifter is not None or not self.strategy.device_steps:
+        if self.device_steps == "off" or self.shifter is not None or not self.strategy.device_steps or \
+                self.model.plan.leapfrog:  # not yet measured in device steps (its start flag is the host's)
             return 0
         s = self.model.scene
         room = 0.98 * (t_next - t_now) / (s.courant * s.h / self.model.c_max)

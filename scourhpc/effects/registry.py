@@ -18,6 +18,7 @@ from scourhpc.effects import (
     yield_dp,
 )
 from scourhpc.effects.layer import Declaration, FieldSet
+from scourhpc.kernels import leapfrog
 
 DECLARATIONS: tuple[Declaration, ...] = (
     particles.DECLARATION,
@@ -32,6 +33,7 @@ DECLARATIONS: tuple[Declaration, ...] = (
     suspension.DECLARATION,
     plug_anchor.DECLARATION,
     wetting.DECLARATION,
+    leapfrog.DECLARATION,  # the integrator's half step (not an effect: its fields travel the same way)
 )
 
 

@@ -31,6 +31,9 @@ SCENE: list[Param] = [
           "m s-2", "gravitational acceleration, one component per axis", "Scene.gravity", length="dim"),
     Param("scene.courant", float, 0.3, "1", "Courant number Co of the three time-step limits", "Scene.courant",
           (POSITIVE, Range(hi=1.0, say="must be <= 1 (0.3 is the paper's value)")), eq="eq. 3.9"),
+    Param("scene.integrator", str, "predictor_corrector", "", "time integration: the paper's predictor-corrector "
+          "(two evaluations per step) or \"leapfrog\" (kick-drift-kick, one; kernels/leapfrog.py)", "Scene.integrator",
+          choices=("predictor_corrector", "leapfrog"), sweep=False, eq="section 3.2.3"),
     Param("scene.viscous_number", float, 0.125, "1", "factor of the viscous time-step limit h^2/nu",
           "Scene.viscous_number", POSITIVE, eq="eq. 3.9"),
     Param("scene.max_velocity", float, None, "m s-1", "u_max that sets the speed of sound c0 = 10 u_max; \"auto\": "

@@ -145,6 +145,7 @@ class Scene:
     end_time: float
     gravity: tuple[float, ...]
     courant: float
+    integrator: str
     viscous_number: float
     max_velocity: float | None
     domain_min: tuple[float, ...]

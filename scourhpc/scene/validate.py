@@ -165,6 +165,10 @@ def validate(d: dict) -> Scene:
         sections = [Section(name="centre", y=math.nan if dim == 2 else 0.5 * (dlo[1] + dhi[1]))]
 
     physics = _physics(top, phases, any(p.kind == "sediment" for p in phases))
+    if sc["integrator"] == "leapfrog" and (physics.sediment["yield"] or physics.sediment["rheology"]):
+        raise SceneError("scene.integrator = \"leapfrog\" is for scenes without the sediment's yield criterion and "
+                         "rheology (their decision reads the predictor's accelerations); use the default "
+                         "\"predictor_corrector\", or set physics.yield = false and physics.rheology = false")
     st = Table(top.get("stability", dict, {}), "stability", ctx=ctx)
     stab = Stability(**_fields(st, ctx))
     st.done()

@@ -34,13 +34,15 @@ DUALSPHYSICS = ['physics.viscosity="artificial"', "physics.artificial_alpha=0.02
                 "domain.max=[3.47, 1.25, 2.45]"]
 DUALSPHYSICS_MS = {0.01: (1371858, 3.69), 0.006: (4989696, 14.16)}  # particles, ms/step on an H100 (issue 25)
 SETTINGS = {"laminar": [], "artificial": ['physics.viscosity="artificial"', "physics.artificial_alpha=0.01"],
-            "dualsphysics": DUALSPHYSICS}
+            "dualsphysics": DUALSPHYSICS,
+            # the same with one evaluation per step (kernels/leapfrog.py), as DualSPHysics's Verlet takes
+            "dualsphysics_leapfrog": DUALSPHYSICS + ['scene.integrator="leapfrog"']}
 
 
 def bench(dx: float, setting: str, steps: int, device: str) -> dict:
     row = time_steps(load_scene("dambreak3d", [f"scene.dx={dx}"] + SETTINGS[setting]), steps, device)
     row = {"dx": dx, "setting": setting, **row}
-    if setting == "dualsphysics" and dx in DUALSPHYSICS_MS:
+    if setting.startswith("dualsphysics") and dx in DUALSPHYSICS_MS:
         n_d, ms_d = DUALSPHYSICS_MS[dx]
         row.update(dualsphysics_particles=n_d, count_vs_dualsphysics=row["particles"] / n_d - 1.0,
                    dualsphysics_ms_per_step=ms_d, ratio_to_dualsphysics=row["ms_per_step"] / ms_d)

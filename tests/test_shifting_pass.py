@@ -208,8 +208,9 @@ def test_sediment_at_a_free_surface_shifts_freely():
 def test_walls_and_unyielded_sediment_never_move():
     """Everything jittered and moving at U; half the sediment flagged unyielded: walls and unyielded sediment
     keep their float64 positions bit for bit; liquid (below its free-surface row) and yielded sediment move."""
+    # the yield criterion on (and the stress form it needs): without it the flags are a constant placeholder
     sc = scene([{"x": (0, NX), "y": (0, 6), "phase": "sand"}, {"x": (0, NX), "y": (6, 12)}],
-               [(0, 16, ["y-"])], 16, sediment=True)
+               [(0, 16, ["y-"])], 16, sediment=True, **{"yield": True, "viscosity": "laminar"})
     s = solver(sc, jitter=0.2, jitter_walls=True)
     s.neighbours()
     st = s.state

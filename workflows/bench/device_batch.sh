@@ -6,6 +6,8 @@
 #   bash workflows/bench/device_batch.sh mobile SCENE DX [SECONDS] [END]  mobile_bed3d(_truncated) at DX to END (20 s;
 #                                                  resumable; snapshots every 2 s; gauges, profiles and bed map back)
 #   bash workflows/bench/device_batch.sh spheric VISCOSITY [SECONDS] [DX]  dambreak3d at DX (0.01) to 6 s (resumable)
+#   bash workflows/bench/device_batch.sh i25       DualSPHysics's case (both integrators), effect costs, device steps
+#   bash workflows/bench/device_batch.sh i27 [SECONDS]  gauge modes over dx to 6 s (resumable) + wallimpact2d at H/120
 # Each item runs under its own timeout and is packed into one $OUT/<item>.tgz, so a killed call still returns
 # what finished (the device returns at most 8 files). Long runs live under $BATCH_TMP/runs (/tmp/runs) and resume
 # on the next call; each call also sends back the newest snapshot (<name>.h5.gz.*, name = <scene>_dx<dx>), which
@@ -83,6 +85,21 @@ case "${1:-A}" in
       --out $T/res/laminar3d
     item gauges3d 200 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 --settings artificial --steps 5 \
       --gauges-to 2.0 --out $T/res/gauges3d
+    ;;
+  i25)  # issue 25's GPU rows: DualSPHysics's case (both integrators), what effects cost, device-step modes
+    item dualsphysics 200 python3 workflows/bench/bench_dambreak3d.py --dx 0.01 0.006 \
+      --settings dualsphysics dualsphysics_leapfrog laminar --steps 20 --out $T/res/dualsphysics
+    item effect_costs 200 python3 workflows/bench/effect_costs.py --device cuda:0 --out $T/res/effect_costs
+    item device_steps 180 python3 workflows/bench/device_steps.py \
+      --cases collapse:0.002:0.003 erodible:0.002:0.003 --modes off plain graph --out $T/res/device_steps
+    ;;
+  i27)  # issue 27's GPU items side by side: gauge modes over dx 0.04 / 0.02 / 0.01 to 6 s (resumable: repeat the
+    # call until gauge_modes.tgz holds the table) and the wallimpact2d noise table at H/120
+    item gauge_modes "${2:-540}" python3 workflows/bench/gauge_modes.py run --dx 0.04 0.02 0.01 --end 6.0 \
+      --device cuda:0 --out $T/res/gauge_modes --work $T/gauge_modes_work --set 'wall_probes=[]' &
+    [ -f "$T/wall_pressure_h120.done" ] || { item wall_pressure_h120 "${2:-540}" python3 workflows/bench/wall_pressure.py \
+      --dx-over-h 120 --device cuda:0 --jobs 6 --out $T/res/wall_pressure_h120 && touch "$T/wall_pressure_h120.done"; } &
+    wait
     ;;
   erodible) long_run "erodible_dambreak2d_dx${4:-0.002}" erodible_dambreak2d "${4:-0.002}" "${5:-1.0}" "${2:-graph}" "${3:-540}" ;;
   collapse) long_run sediment_collapse2d_dx0.002 sediment_collapse2d 0.002 "${4:-1.0}" "${2:-graph}" "${3:-540}" ;;

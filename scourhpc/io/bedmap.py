@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from scourhpc.io._netcdf import global_attrs, utc_now, write_dataset
+from scourhpc.io._netcdf import global_attrs, utc_now
+from scourhpc.io.levelseries import LevelSeries
 
 
 def bed_volumes(bed: np.ndarray, bed0: np.ndarray, cell_area: float) -> tuple[np.ndarray, np.ndarray]:
@@ -35,12 +36,12 @@ def cell_centres(lo: float, hi: float, step: float) -> np.ndarray:
     return lo + (np.arange(n) + 0.5) * ((hi - lo) / n)
 
 
-class BedMapWriter:
+class BedMapWriter(LevelSeries):
     """Accumulate bed and free-surface maps; ``flush()`` rewrites the whole file atomically."""
 
     def __init__(self, path: str | os.PathLike[str], *, scene_name: str, version: str, x: np.ndarray,
                  y: np.ndarray, cell_dx: float, cell_dy: float, attrs: dict[str, Any] | None = None) -> None:
-        self.path = os.fspath(path)
+        super().__init__(path)
         self.x = np.asarray(x, np.float64).reshape(-1)
         self.y = np.asarray(y, np.float64).reshape(-1)
         for name, c in (("x", self.x), ("y", self.y)):
@@ -51,42 +52,20 @@ class BedMapWriter:
             raise ValueError(f"BedMapWriter: cell sizes {cell_dx}, {cell_dy} must be > 0")
         extra = {**(attrs or {}), "cell_dx": self.cell_dx, "cell_dy": self.cell_dy}
         self._attrs = global_attrs("bed map", scene_name, version, utc_now(), extra)
-        self._time: list[float] = []
-        self._bed: list[np.ndarray] = []
-        self._surface: list[np.ndarray] = []
-
-    @property
-    def n_samples(self) -> int:
-        return len(self._time)
 
     @property
     def shape(self) -> tuple[int, int]:
         return (self.y.size, self.x.size)
 
-    def append(self, time: float, bed_level: np.ndarray, free_surface: np.ndarray) -> None:
-        time = float(time)
-        if self._time and not time > self._time[-1]:
-            raise ValueError(f"BedMapWriter: time {time} s does not follow the last sample {self._time[-1]} s")
-        bed = np.asarray(bed_level, np.float64)
-        surface = np.asarray(free_surface, np.float64)
-        for name, arr in (("bed_level", bed), ("free_surface", surface)):
-            if arr.size != self.shape[0] * self.shape[1]:
-                raise ValueError(f"BedMapWriter: {name} has shape {arr.shape}, expected {self.shape}")
-        self._time.append(time)
-        self._bed.append(bed.reshape(self.shape).copy())
-        self._surface.append(surface.reshape(self.shape).copy())
-
     def dataset(self) -> xr.Dataset:
         """The dataset that ``flush()`` writes."""
-        empty = np.empty((0, *self.shape))
-        bed = np.stack(self._bed) if self._bed else empty
-        surface = np.stack(self._surface) if self._surface else empty
+        time, bed, surface = self.stacked()
         bed0 = bed[0] if len(bed) else np.zeros(self.shape)
         eroded, deposited = bed_volumes(bed, bed0, self.cell_dx * self.cell_dy)
         t0 = f"{self._time[0]:g} s" if self._time else "the first sample"
         dims = ("time", "y", "x")
         coords = {
-            "time": ("time", np.asarray(self._time, np.float64),
+            "time": ("time", time,
                      {"units": "s", "long_name": "simulated time", "axis": "T"}),
             "x": ("x", self.x, {"units": "m", "long_name": "distance along the flume (cell centre)", "axis": "X"}),
             "y": ("y", self.y, {"units": "m", "long_name": "cross-stream position (cell centre)", "axis": "Y"}),
@@ -104,6 +83,3 @@ class BedMapWriter:
                 "comment": "sum over the cells of max(0, bed - bed0) cell_dx cell_dy"}),
         }
         return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self._attrs))
-
-    def flush(self) -> None:
-        write_dataset(self.dataset(), self.path)

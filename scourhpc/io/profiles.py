@@ -8,10 +8,11 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from scourhpc.io._netcdf import check_names, global_attrs, utc_now, write_dataset
+from scourhpc.io._netcdf import check_names, global_attrs, utc_now
+from scourhpc.io.levelseries import LevelSeries
 
 
-class ProfileWriter:
+class ProfileWriter(LevelSeries):
     """Accumulate ``bed_level``/``free_surface`` profiles; ``flush()`` rewrites the whole file atomically."""
 
     def __init__(
@@ -27,7 +28,7 @@ class ProfileWriter:
         level_mode: str | None = None,
     ) -> None:
         """`level_mode`: how free_surface was read (scourhpc/levels.py), its `mode` attribute."""
-        self.path = os.fspath(path)
+        super().__init__(path)
         self.level_mode = level_mode
         # NaN section_y is legitimate in 2-D, where a section has no cross-stream position.
         self.section_y = np.asarray(section_y, dtype=np.float64).reshape(-1)
@@ -38,40 +39,19 @@ class ProfileWriter:
         if self.x.size == 0 or not np.all(np.isfinite(self.x)):
             raise ValueError("ProfileWriter: x must be a non-empty array of finite positions")
         self._attrs = global_attrs("profiles", scene_name, version, utc_now(), attrs)
-        self._time: list[float] = []
-        self._bed: list[np.ndarray] = []
-        self._surface: list[np.ndarray] = []
 
     @property
-    def n_samples(self) -> int:
-        return len(self._time)
-
-    def append(self, time: float, bed_level: np.ndarray, free_surface: np.ndarray) -> None:
-        time = float(time)
-        if self._time and not time > self._time[-1]:
-            raise ValueError(
-                f"ProfileWriter: time {time} s does not follow the last sample {self._time[-1]} s"
-            )
-        shape = (len(self.section_names), self.x.size)
-        bed = np.asarray(bed_level, dtype=np.float64)
-        surface = np.asarray(free_surface, dtype=np.float64)
-        for name, arr in (("bed_level", bed), ("free_surface", surface)):
-            if arr.size != shape[0] * shape[1]:
-                raise ValueError(f"ProfileWriter: {name} has shape {arr.shape}, expected {shape}")
-        self._time.append(time)
-        self._bed.append(bed.reshape(shape).copy())
-        self._surface.append(surface.reshape(shape).copy())
+    def shape(self) -> tuple[int, int]:
+        return (len(self.section_names), self.x.size)
 
     def dataset(self) -> xr.Dataset:
         """The dataset that ``flush()`` writes."""
-        shape = (0, len(self.section_names), self.x.size)
-        bed = np.stack(self._bed) if self._bed else np.empty(shape)
-        surface = np.stack(self._surface) if self._surface else np.empty(shape)
+        time, bed, surface = self.stacked()
         dims = ("time", "section", "x")
         coords = {
             "time": (
                 "time",
-                np.asarray(self._time, dtype=np.float64),
+                time,
                 {"units": "s", "long_name": "simulated time", "axis": "T"},
             ),
             "section": (
@@ -93,6 +73,3 @@ class ProfileWriter:
                                                 if self.level_mode else {})}),
         }
         return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self._attrs))
-
-    def flush(self) -> None:
-        write_dataset(self.dataset(), self.path)

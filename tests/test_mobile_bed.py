@@ -30,6 +30,11 @@ def test_check_prints_the_plan_and_the_resolutions():
     assert [r[0] for r in rows] == ["0.2", "0.1", "0.05", "0.025"]
     n = [float(r[1]) for r in rows]
     assert n[2] / n[1] > 4.0 and n[3] / n[2] > 4.0  # walls as dx^-2, fluid as dx^-3
+    # the scaled count at dx/2 against the exact one (the lattice's layers differ by a few %: 4.6 % here; walls
+    # scaled as dx^-3 would be 60 % high)
+    s = load_scene("mobile_bed3d", ["scene.dx=0.05"])
+    exact = build_particles(s, build_table(s)).n
+    assert abs(n[2] / exact - 1.0) < 0.08, (n[2], exact)
 
 
 def test_the_geometry_is_the_experiments():

@@ -6,7 +6,20 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import warp as wp
+
 from scourhpc.kernels.passes import launch
+
+
+_NO_GHOST: dict[str, wp.array] = {}
+
+
+def _no_ghost(device: Any) -> wp.array:
+    """The rates pass's `ghost` argument where no particle is a halo copy (never read: halos = 0)."""
+    key = str(device)
+    if key not in _NO_GHOST:
+        _NO_GHOST[key] = wp.zeros(1, dtype=wp.int32, device=device)
+    return _NO_GHOST[key]
 
 
 def evaluate(model: Any, state: Any, cells: Any, timer: Any, decide_yield: bool,
@@ -30,7 +43,8 @@ def evaluate(model: Any, state: Any, cells: Any, timer: Any, decide_yield: bool,
             after("stress")
     ran = ["rates"]
     with timer("rates"):  # one timed block, the plug passes in it (a timer entered once per evaluation)
-        launch(p.rates, st.n, *src, device=dev)
+        skip = getattr(st, "skip_halos", False)  # an MPI rank's state: halo rates are skipped (kernels/rates.py)
+        launch(p.rates, st.n, *src, device=dev, halos=int(skip), ghost=st.ghost if skip else _no_ghost(dev))
         if p.plug_velocity is not None:
             launch(p.plug_anchor, st.n, *src, device=dev)
             st.anchor, st.anchor_next = st.anchor_next, st.anchor

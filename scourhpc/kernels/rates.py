@@ -110,8 +110,18 @@ def make_rates(plan: Plan, opts: dict) -> Any:
               starts: wp.array(dtype=wp.int32), grid: Grid, sim: Sim, rows: wp.array(dtype=PhaseRow),
               jtab: wp.array(dtype=wp.vec4), tau_a: wp.array(dtype=wp.vec3), tau_b: wp.array(dtype=wp.vec3),
               yielded: wp.array(dtype=float), uvisc: wp.array(dtype=wp.vec3), mu_eff: wp.array(dtype=float),
-              acc: wp.array(dtype=wp.vec3), drho: wp.array(dtype=float), tau_if: wp.array(dtype=float)):
+              acc: wp.array(dtype=wp.vec3), drho: wp.array(dtype=float), tau_if: wp.array(dtype=float),
+              ghost: wp.array(dtype=wp.int32), halos: int):
         i = wp.tid()
+        # an MPI halo copy (halos != 0, ghost[i] != 0): its rates are never read (the refresh overwrites what the
+        # step integrates from them, kernels/evaluate.py), so it costs one read, not a neighbour sum
+        if halos != 0:
+            if ghost[i] != 0:
+                acc[i] = wp.vec3()
+                drho[i] = 0.0
+                if wp.static(ITR):
+                    tau_if[i] = 0.0
+                return
         p4 = pos[i]
         c = cells(RateCtx(), wp.vec3(p4[0], p4[1], p4[2]), starts, grid, sim, pos, phase)
         rho_i = p4[3]

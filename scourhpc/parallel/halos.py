@@ -11,8 +11,9 @@ import warp as wp
 
 from scourhpc.kernels.neighbours import gather
 from scourhpc.parallel import decomp
-from scourhpc.parallel.kernels import compact_index, flag_total, invert, near_slab, scatter
+from scourhpc.parallel.kernels import compact_index, flag_total, invert, near_slab
 from scourhpc.parallel.migration import TAG_BASE
+from scourhpc.parallel.pack import Layout, pack, unpack
 
 
 class Halos:
@@ -48,60 +49,63 @@ class Halos:
         return counts
 
     def _transfer(self, fields: tuple[str, ...], index: wp.array,
-                  deliver: Callable[[str, wp.array, int], None]) -> None:
+                  deliver: Callable[[tuple[str, ...], wp.array, int], None]) -> None:
         """Send `fields` of the particles `index` (grouped by destination per send_counts) and hand what
-        arrives (grouped by source per recv_counts) to `deliver(field, device_array, n)`."""
+        arrives (grouped by source per recv_counts) to `deliver(fields, rows, n)`: n rows of words on the device,
+        one per particle, laid out as parallel/pack.py packs `fields`."""
         pending = self._transfer_start(fields, index)
         if pending is not None:
             self._transfer_finish(pending, deliver)
 
     def _transfer_start(self, fields: tuple[str, ...], index: wp.array) -> tuple | None:
-        """Pack and post (non-blocking); None when this rank neither sends nor receives."""
+        """Pack every field into one row buffer (one launch, one device-host copy) and post one message per
+        partner (non-blocking); None when this rank neither sends nor receives."""
         st, R = self.state, self.comm.size
         sc, rc = self.send_counts, self.recv_counts
         ns, nr = int(sc.sum()), int(rc.sum())
-        if ns == 0 and nr == 0:
+        if ns == 0 and nr == 0 or not fields:
             return None
-        so, ro = np.r_[0, np.cumsum(sc)], np.r_[0, np.cumsum(rc)]
+        layout = self._layout("send", [getattr(st, f) for f in fields])
+        w = layout.width
+        so, ro = np.r_[0, np.cumsum(sc)] * w, np.r_[0, np.cumsum(rc)] * w
         with self._wall("halo_pack"):
-            for f in fields:
-                arr = getattr(st, f)
-                b = self.buf.get("s:" + f, arr.dtype, ns)
-                if ns:
-                    wp.launch(gather, ns, inputs=[arr, index], outputs=[b.dev], device=self.device)
-                    b.to_host(ns)
+            b = self.buf.get("s:rows", wp.int32, ns * w)
+            pack(layout, index, ns, b.dev, self.device)
+            b.to_host(ns * w)
             self.buf.sync()
         with self._wall("halo_transfer", sync=False):
-            sends, recvs = [], []
-            for t, f in enumerate(fields):
-                dtype = getattr(st, f).dtype
-                sv = self.buf.get("s:" + f, dtype, ns).view(ns)
-                rv = self.buf.get("r:" + f, dtype, nr).view(nr)
-                sends += [(d, TAG_BASE + t, sv[so[d]:so[d + 1]]) for d in range(R) if sc[d]]
-                recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if rc[s]]
-            reqs = self.comm.post(sends, recvs)
-        return fields, reqs, nr
+            sv = b.view(ns * w)
+            rv = self.buf.get("r:rows", wp.int32, nr * w).view(nr * w)
+            reqs = self.comm.post([(d, TAG_BASE, sv[so[d]:so[d + 1]]) for d in range(R) if sc[d]],
+                                  [(s, TAG_BASE, rv[ro[s]:ro[s + 1]]) for s in range(R) if rc[s]])
+        return fields, reqs, nr, w
 
-    def _transfer_finish(self, pending: tuple, deliver: Callable[[str, wp.array, int], None],
+    def _transfer_finish(self, pending: tuple, deliver: Callable[[tuple[str, ...], wp.array, int], None],
                          overlapped: bool = False) -> None:
         """Wait for the posted messages, then unpack. overlapped: device work was queued since the post, so the
         wait drains nothing and the unpack is timed on the device, behind that work."""
-        fields, reqs, nr = pending
-        st = self.state
+        fields, reqs, nr, w = pending
         with self._wall("halo_transfer", sync=False):
             self.comm.wait(reqs)
         with (self.timer("halo_unpack") if overlapped else self._wall("halo_unpack")):
-            for f in fields:
-                b = self.buf.get("r:" + f, getattr(st, f).dtype, nr)
-                b.to_device(nr)
-                if nr:
-                    deliver(f, b.dev, nr)
+            b = self.buf.get("r:rows", wp.int32, nr * w)
+            b.to_device(nr * w)
+            if nr:
+                deliver(fields, b.dev, nr)
 
-    def _append(self, f: str, src: wp.array, n: int) -> None:
-        wp.copy(getattr(self.state, f), src, dest_offset=self.state.n, count=n)
+    def _layout(self, name: str, arrays: list[wp.array]) -> Layout:
+        layouts = self.__dict__.setdefault("_layouts", {})
+        if name not in layouts:
+            layouts[name] = Layout(self.device)
+        return layouts[name].bind(arrays)
 
-    def _scatter(self, f: str, src: wp.array, n: int) -> None:
-        wp.launch(scatter, n, inputs=[src, self._halo_slot], outputs=[getattr(self.state, f)], device=self.device)
+    def _append(self, fields: tuple[str, ...], rows: wp.array, n: int) -> None:
+        unpack(self._layout("append", [getattr(self.state, f) for f in fields]), rows, n, self.device,
+               first=self.state.n)
+
+    def _scatter(self, fields: tuple[str, ...], rows: wp.array, n: int) -> None:
+        unpack(self._layout("scatter", [getattr(self.state, f) for f in fields]), rows, n, self.device,
+               slot=self._halo_slot)
 
     def neighbours(self, state, cells, timer) -> None:
         """Halo build + (cell, id) sort; a no-op while the halos are current (recorders and the next step

@@ -12,6 +12,7 @@ import warp as wp
 from scourhpc.kernels.neighbours import gather
 from scourhpc.parallel import decomp
 from scourhpc.parallel.kernels import classify, compact_index, scan_flags
+from scourhpc.parallel.pack import pack, unpack
 
 TAG_BASE = 100  # MPI tags: TAG_BASE + the field's index
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
@@ -39,37 +40,32 @@ class Migration:
                           outputs=[stay, leave, dest], device=self.device)
                 sscan, lscan, n_stay, n_leave = scan_flags(self.buf, ("stay_scan", "leave_scan"), (stay, leave), n,
                                                            self.device)
-            # leavers to the host, grouped by destination
+            # leavers to the host as rows of every field (parallel/pack.py), grouped by destination: one message
+            # per partner
             counts = np.zeros(R, np.int64)
-            packed: dict[str, np.ndarray] = {}
+            layout = self._layout("migrate", [getattr(st, f) for f in fields])
+            w = layout.width
+            rows = np.zeros(0, np.int32)
             if n_leave:
                 lidx = self.buf.scratch("leave_idx", wp.int32, n_leave)
                 wp.launch(compact_index, n, inputs=[leave, lscan, 0], outputs=[lidx], device=self.device)
                 bd = self.buf.get("m:dest", wp.int32, n_leave)
                 wp.launch(gather, n_leave, inputs=[dest, lidx], outputs=[bd.dev], device=self.device)
                 bd.to_host(n_leave)
-                for f in fields:
-                    arr = getattr(st, f)
-                    b = self.buf.get("m:" + f, arr.dtype, n_leave)
-                    wp.launch(gather, n_leave, inputs=[arr, lidx], outputs=[b.dev], device=self.device)
-                    b.to_host(n_leave)
+                b = self.buf.get("m:rows", wp.int32, n_leave * w)
+                pack(layout, lidx, n_leave, b.dev, self.device)
+                b.to_host(n_leave * w)
                 self.buf.sync()
                 d_h = bd.view(n_leave)
                 order = np.argsort(d_h, kind="stable")
                 counts = np.bincount(d_h, minlength=R).astype(np.int64)
-                for f in fields:
-                    packed[f] = np.ascontiguousarray(self.buf.get("m:" + f, getattr(st, f).dtype, n_leave)
-                                                     .view(n_leave)[order])
+                rows = b.view(n_leave * w).reshape(n_leave, w)[order].ravel()
             incoming = self.comm.alltoall(counts)
             n_in = int(incoming.sum())
-            so, ro = np.r_[0, np.cumsum(counts)], np.r_[0, np.cumsum(incoming)]
-            sends, recvs = [], []
-            for t, f in enumerate(fields):
-                rv = self.buf.get("i:" + f, getattr(st, f).dtype, n_in).view(n_in)
-                if n_leave:
-                    sends += [(d, TAG_BASE + t, packed[f][so[d]:so[d + 1]]) for d in range(R) if counts[d]]
-                recvs += [(s, TAG_BASE + t, rv[ro[s]:ro[s + 1]]) for s in range(R) if incoming[s]]
-            reqs = self.comm.post(sends, recvs)
+            so, ro = np.r_[0, np.cumsum(counts)] * w, np.r_[0, np.cumsum(incoming)] * w
+            rv = self.buf.get("i:rows", wp.int32, n_in * w).view(n_in * w)
+            reqs = self.comm.post([(d, TAG_BASE, rows[so[d]:so[d + 1]]) for d in range(R) if counts[d]],
+                                  [(s, TAG_BASE, rv[ro[s]:ro[s + 1]]) for s in range(R) if incoming[s]])
             # while the migrants travel: compact the stayers on the device
             t0 = time.perf_counter()
             if n_stay < n:
@@ -85,11 +81,10 @@ class Migration:
             self.overlap["migrate_wait_s"] += time.perf_counter() - t1
             st.n = n_stay
             st.reserve(n_stay + n_in)
-            for f in fields:
-                b = self.buf.get("i:" + f, getattr(st, f).dtype, n_in)
-                b.to_device(n_in)
-                if n_in:
-                    wp.copy(getattr(st, f), b.dev, dest_offset=n_stay, count=n_in)
+            b = self.buf.get("i:rows", wp.int32, n_in * w)
+            b.to_device(n_in * w)
+            # after reserve: the arrays may have moved
+            unpack(self._layout("arrive", [getattr(st, f) for f in fields]), b.dev, n_in, self.device, first=n_stay)
             if n_in:
                 st.ghost[n_stay : n_stay + n_in].zero_()
             st.n = n_stay + n_in

@@ -15,13 +15,13 @@ from scourhpc.kernels.evaluate import evaluate
 from scourhpc.kernels.neighbours import gather
 from scourhpc.model import State
 from scourhpc.parallel import decomp
+from scourhpc.parallel.pack import unpack
 from scourhpc.parallel.kernels import (
     band_flags,
     band_index,
     band_starts,
     mirror_reach,
     scan_flags,
-    scatter,
     scatter_pairs,
 )
 
@@ -55,10 +55,11 @@ class OverlapBand:
         self._stale = True
         arrays, hslot = band["arrays"], band["hslot"]
 
-        def deliver(f: str, src: wp.array, n: int) -> None:  # arrived halo values into the band's copy
-            wp.launch(scatter, n, inputs=[src, hslot], outputs=[arrays[f]], device=self.device)
+        def deliver(fields: tuple[str, ...], rows: wp.array, n: int) -> None:  # arrived halo values into the band
+            unpack(self._layout("band", [arrays[f] for f in fields]), rows, n, self.device, slot=hslot)
 
-        self._transfer_finish(pending, deliver, overlapped=True)
+        if pending is not None:
+            self._transfer_finish(pending, deliver, overlapped=True)
         self._band_evaluate(band, decide_yield)
 
     def _band_widths(self) -> tuple[float, float]:

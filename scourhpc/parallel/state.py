@@ -19,6 +19,7 @@ class ParallelState(State):
     """State plus a `ghost` flag (0 owned, 1 halo) that travels with every permutation."""
 
     FIELDS = (*State.FIELDS, "ghost")
+    skip_halos = True  # the rates pass skips the halo copies (kernels/evaluate.py)
     SORT_KEY = wp.int64  # SlabCellList's (cell, id) keys
 
     def _alloc(self, cap: int) -> None:

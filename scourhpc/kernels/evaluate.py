@@ -10,7 +10,6 @@ import warp as wp
 
 from scourhpc.kernels.passes import launch
 
-
 _NO_GHOST: dict[str, wp.array] = {}
 
 

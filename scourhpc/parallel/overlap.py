@@ -15,7 +15,6 @@ from scourhpc.kernels.evaluate import evaluate
 from scourhpc.kernels.neighbours import gather
 from scourhpc.model import State
 from scourhpc.parallel import decomp
-from scourhpc.parallel.pack import unpack
 from scourhpc.parallel.kernels import (
     band_flags,
     band_index,
@@ -24,6 +23,7 @@ from scourhpc.parallel.kernels import (
     scan_flags,
     scatter_pairs,
 )
+from scourhpc.parallel.pack import unpack
 
 # per-particle fields no evaluation reads or writes (the integrator's, the sort's, the decomposition's): left out
 # of the band's copy

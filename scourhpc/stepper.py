@@ -7,7 +7,8 @@ Device steps take dt on the device (kernels/reduce.py select_dt) and run in chun
 optionally as a captured graph of two steps replayed per chunk. Small scenes (sediment, 1e4-1e5 particles,
 1e5-1e6 steps) are launch-bound on a GPU: the graph removes the per-launch host cost and the per-step sync.
 
-  SCOURHPC_DEVICE_STEPS   auto (default: off, until measured on a GPU) | graph (CUDA; plain on a CPU) |
+  SCOURHPC_DEVICE_STEPS   auto (default: graph for sediment plans on CUDA, measured; off otherwise) |
+                          graph (CUDA; plain on a CPU) |
                           plain (device dt, no capture) | off
 """
 
@@ -103,12 +104,14 @@ class Chunk:
     min_limit: str
 
 
-def device_steps_mode(device: str) -> str:
+def device_steps_mode(device: str, sediment: bool = False) -> str:
     mode = os.environ.get("SCOURHPC_DEVICE_STEPS", "auto").strip().lower()
     if mode not in ("auto", "graph", "plain", "off"):
         raise ValueError("SCOURHPC_DEVICE_STEPS must be auto, graph, plain or off")
-    if mode == "auto":  # opt-in until measured on a GPU (BENCHMARKS.md)
-        mode = "off"
+    if mode == "auto":
+        # measured on an H100 (2026-12-24, BENCHMARKS.md): the graph took sediment_collapse2d (6 k particles) from
+        # 2.81 to 0.58 ms/step and erodible_dambreak2d (330 k) from 4.15 to 2.79; water plans are not measured yet
+        mode = "graph" if sediment and str(device).startswith("cuda") else "off"
     if mode == "graph" and not str(device).startswith("cuda"):
         mode = "plain"  # Warp's CPU graphs do not replay the host-side radix sort of a step
     return mode
@@ -123,7 +126,7 @@ class Stepper:
         self._dt_dev = wp.zeros(1, dtype=float, device=d)  # the dt the integrator reads
         self._clock = wp.zeros(7, dtype=wp.float64, device=d)  # select_dt's [time, t_next, min dt, ...]
         self._graphs: dict[tuple, object] = {}
-        self.device_steps = device_steps_mode(d)
+        self.device_steps = device_steps_mode(d, model.plan.sediment)
         self.shifter = None
         if model.plan.shifting:
             from scourhpc.kernels.shifting_pass import ShiftPass

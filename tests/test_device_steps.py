@@ -71,3 +71,15 @@ def test_device_steps_follow_host_steps(name, sets, tmp_path, monkeypatch):
     assert out["plain"][0] == pytest.approx(out["off"][0], abs=1e-12)
     assert np.max(np.abs(out["plain"][1] - out["off"][1])) < 1e-9
     assert np.max(np.abs(out["plain"][2] - out["off"][2])) < 1e-6
+
+
+def test_auto_mode_takes_the_graph_where_it_was_measured_to_win(monkeypatch):
+    """auto: the graph for sediment plans on CUDA (BENCHMARKS.md, H100), off for water plans and on the CPU."""
+    from scourhpc.stepper import device_steps_mode
+
+    monkeypatch.delenv("SCOURHPC_DEVICE_STEPS", raising=False)
+    assert device_steps_mode("cuda:0", sediment=True) == "graph"
+    assert device_steps_mode("cuda:0", sediment=False) == "off"
+    assert device_steps_mode("cpu", sediment=True) == "off"
+    monkeypatch.setenv("SCOURHPC_DEVICE_STEPS", "graph")
+    assert device_steps_mode("cpu", sediment=True) == "plain"

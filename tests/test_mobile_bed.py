@@ -57,7 +57,11 @@ def test_the_geometry_is_the_experiments():
     # |y| = 4.6
     assert x[water, 0].max() < 0.0 and abs(x[water, 2].max() + dx / 2 - 0.47) <= dx / 2 + 1e-3
     assert abs(x[water, 1].max() - 4.6) < dx and x[water & (x[:, 0] > -10.3), 1].max() < 1.8
-    assert s.open_sides == ("x+",)
+    # the outfall: water leaves past x = 9.2 and, pouring off the floor's end, down through the bottom (with x+
+    # alone a particle fell out through the closed bottom at t = 14.6 s, dx 0.04, H100)
+    assert set(s.open_sides) == {"x+", "z-"}
+    walls = ~(sand | water)
+    assert x[walls, 0].max() < s.domain_max[0] - 2 * dx and x[walls, 2].min() > s.domain_min[2]
 
 
 @mpi

@@ -82,3 +82,21 @@ def test_rates_skip_halo_copies_only():
     np.testing.assert_array_equal(drho1[own], drho0[own])
     assert not np.any(acc1[~own]) and not np.any(drho1[~own])
     assert np.any(acc0[~own])  # the skipped copies had rates to skip
+
+
+@pytest.mark.parametrize("shift", [0, 7])
+@pytest.mark.parametrize("cells", [[], [0], [5], [0, 0, 3, 3, 3, 9, 20, 20, 39], [2, 2, 2], [39]])
+def test_cell_starts_are_the_lower_bounds(cells, shift):
+    """fill_starts (two passes: the ends, then the gaps between sorted particles) against searchsorted, for the
+    serial keys (the cell) and the slab's (cell << id bits | id)."""
+    from scourhpc.kernels.neighbours import fill_starts
+
+    ncells = 40
+    c = np.asarray(cells, np.int64)
+    ids = np.arange(c.size, dtype=np.int64)
+    keys = (c << shift) | (ids if shift else 0)
+    dtype = wp.int64 if shift else wp.int32
+    k = wp.array(np.r_[keys, np.zeros(3, np.int64)].astype(np.int64 if shift else np.int32), dtype=dtype, device=DEV)
+    starts = wp.full(ncells + 1, -7, dtype=wp.int32, device=DEV)
+    fill_starts(k, c.size, shift, starts, DEV)
+    np.testing.assert_array_equal(starts.numpy(), np.searchsorted(c, np.arange(ncells + 1), side="left"))

@@ -66,18 +66,37 @@ def cell_keys(pos: wp.array(dtype=wp.vec4), g: Grid, keys: wp.array(dtype=wp.int
 
 
 @wp.kernel
-def cell_starts(keys: wp.array(dtype=wp.int32), n: int, starts: wp.array(dtype=wp.int32)):
-    """starts[c] = first sorted index with key >= c (lower bound), for c in [0, ncells]."""
+def starts_ends(keys: wp.array(dtype=Any), n: int, shift: int, starts: wp.array(dtype=wp.int32)):
+    """starts[c] (the first sorted index whose cell is >= c, c in [0, ncells]) for the cells up to the first
+    particle's (0) and past the last one's (n); with starts_gaps, every c is written once. The cell of a sorted key
+    is key >> shift (0: the key is the cell; a slab's (cell, id) keys: the id's bits)."""
     c = wp.tid()
-    lo = int(0)
-    hi = n
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if keys[mid] < c:
-            lo = mid + 1
-        else:
-            hi = mid
-    starts[c] = lo
+    if n == 0:
+        starts[c] = 0
+        return
+    if c <= int(wp.int64(keys[0]) >> wp.int64(shift)):
+        starts[c] = 0
+    elif c > int(wp.int64(keys[n - 1]) >> wp.int64(shift)):
+        starts[c] = n
+
+
+@wp.kernel
+def starts_gaps(keys: wp.array(dtype=Any), shift: int, starts: wp.array(dtype=wp.int32)):
+    """Sorted particle i (from 1) starts the cells after its predecessor's, up to its own: a pass over the
+    particles and the cells (n + ncells writes), where a lower-bound search per cell costs ncells log n reads over
+    the whole grid on every rank (2.5 ms of a 27 ms step at 12 k particles per CPU rank, dambreak2d a/100)."""
+    i = wp.tid() + 1
+    a = int(wp.int64(keys[i - 1]) >> wp.int64(shift))
+    b = wp.min(int(wp.int64(keys[i]) >> wp.int64(shift)), starts.shape[0] - 1)
+    for c in range(a + 1, b + 1):
+        starts[c] = i
+
+
+def fill_starts(keys: wp.array, n: int, shift: int, starts: wp.array, device) -> None:
+    """starts[0 .. ncells] from the first n sorted keys (two launches)."""
+    wp.launch(starts_ends, starts.shape[0], inputs=[keys, n, shift], outputs=[starts], device=device)
+    if n > 1:
+        wp.launch(starts_gaps, n - 1, inputs=[keys, shift], outputs=[starts], device=device)
 
 
 @wp.kernel
@@ -172,5 +191,5 @@ class CellList:
         self.reserve(n)
         wp.launch(cell_keys, n, inputs=[pos, grid], outputs=[self.keys, self.order], device=self.device)
         wp.utils.radix_sort_pairs(self.keys, self.order, n)
-        wp.launch(cell_starts, self.ncells + 1, inputs=[self.keys, n], outputs=[self.starts], device=self.device)
+        fill_starts(self.keys, n, 0, self.starts, self.device)
         return self.order

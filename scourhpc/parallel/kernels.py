@@ -29,22 +29,6 @@ def sort_keys(pos: wp.array(dtype=wp.vec4), ids: wp.array(dtype=wp.int32), g: Gr
 
 
 @wp.kernel
-def starts_from_keys(keys: wp.array(dtype=wp.int64), n: int, id_bits: int, starts: wp.array(dtype=wp.int32)):
-    """starts[c] = first sorted index whose cell is >= c (lower bound of c << id_bits)."""
-    c = wp.tid()
-    target = wp.int64(c) << wp.int64(id_bits)
-    lo = int(0)
-    hi = int(n)
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if keys[mid] < target:
-            lo = mid + 1
-        else:
-            hi = mid
-    starts[c] = lo
-
-
-@wp.kernel
 def invert(order: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32)):
     """slot[old] = new for the permutation order[new] = old."""
     k = wp.tid()

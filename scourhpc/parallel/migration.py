@@ -15,6 +15,7 @@ from scourhpc.parallel.kernels import classify, compact_index, scan_flags
 from scourhpc.parallel.pack import pack, unpack
 
 TAG_BASE = 100  # MPI tags: TAG_BASE + the field's index
+COMPACT_CHUNK = 1 << 18  # particles per chunk of the migration's compaction: a row buffer of <= 26 MB at 25 words
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
 
 
@@ -72,7 +73,7 @@ class Migration:
                 sidx = self.buf.scratch("stay_idx", wp.int32, n_stay)
                 if n_stay:
                     wp.launch(compact_index, n, inputs=[stay, sscan, 0], outputs=[sidx], device=self.device)
-                st.reorder(sidx, n_stay)  # through the step arena's scratch (model.py State)
+                self._compact(sidx, n_stay)
             if self.buf.cuda:
                 wp.synchronize_device(self.device)
             t1 = time.perf_counter()
@@ -89,6 +90,21 @@ class Migration:
                 st.ghost[n_stay : n_stay + n_in].zero_()
             st.n = n_stay + n_in
         self._expanded = False
+
+    def _compact(self, sidx: wp.array, n_stay: int) -> None:
+        """The stayers sidx[:n_stay] to slots [0, n_stay), every field at once, in place: chunks of rows (pack, then
+        unpack) in slot order. sidx increases with sidx[k] >= k, so a chunk reads only slots at or past its own
+        first one, which no earlier chunk wrote. Two launches per chunk where State.reorder takes two per field."""
+        if n_stay == 0:
+            return
+        st = self.state
+        layout = self._layout("compact", [getattr(st, f) for f in st.fields])
+        k = min(n_stay, COMPACT_CHUNK)
+        rows = self.buf.scratch("compact_rows", wp.int32, k * layout.width)
+        for k0 in range(0, n_stay, k):
+            m = min(k, n_stay - k0)
+            pack(layout, sidx[k0:k0 + m], m, rows, self.device)
+            unpack(layout, rows, m, self.device, first=k0)
 
     # ------------------------------------------------------------------------------------ load balancing
     def _compute_time(self) -> float:

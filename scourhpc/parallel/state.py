@@ -10,9 +10,9 @@ import numpy as np
 import warp as wp
 
 from scourhpc.build import Particles
-from scourhpc.kernels.neighbours import CellList
+from scourhpc.kernels.neighbours import CellList, fill_starts
 from scourhpc.model import State
-from scourhpc.parallel.kernels import sort_keys, starts_from_keys
+from scourhpc.parallel.kernels import sort_keys
 
 
 class ParallelState(State):
@@ -65,8 +65,7 @@ class SlabCellList(CellList):
             wp.launch(sort_keys, n, inputs=[pos, ids, grid, self.id_bits], outputs=[self.keys, self.order],
                       device=self.device)
             wp.utils.radix_sort_pairs(self.keys, self.order, n, 0, self.key_bits)
-        wp.launch(starts_from_keys, self.ncells + 1, inputs=[self.keys, n, self.id_bits], outputs=[self.starts],
-                  device=self.device)
+        fill_starts(self.keys, n, self.id_bits, self.starts, self.device)
         return self.order
 
 

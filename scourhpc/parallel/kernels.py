@@ -92,6 +92,21 @@ def compact_index(flag: wp.array(dtype=wp.int32), scan: wp.array(dtype=wp.int32)
 
 
 @wp.kernel
+def fill_holes(stay: wp.array(dtype=wp.int32), scan: wp.array(dtype=wp.int32), n_stay: int,
+               holes: wp.array(dtype=wp.int32), movers: wp.array(dtype=wp.int32), count: wp.array(dtype=wp.int32)):
+    """The slots below n_stay that do not stay (holes, in order) and the stayers at or past n_stay (movers, in
+    order): as many of each. scan is the exclusive scan of stay; count[0] = their number."""
+    i = wp.tid()
+    if i < n_stay:
+        if stay[i] == 0:
+            holes[i - scan[i]] = i
+        if i == n_stay - 1:
+            count[0] = n_stay - (scan[i] + stay[i])
+    elif stay[i] != 0:
+        movers[scan[i] - scan[n_stay]] = i
+
+
+@wp.kernel
 def flag_total(flag: wp.array(dtype=wp.int32), scan: wp.array(dtype=wp.int32), n: int, k: int,
                out: wp.array(dtype=wp.int32)):
     out[k] = scan[n - 1] + flag[n - 1]

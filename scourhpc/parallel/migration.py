@@ -11,11 +11,10 @@ import warp as wp
 
 from scourhpc.kernels.neighbours import gather
 from scourhpc.parallel import decomp
-from scourhpc.parallel.kernels import classify, compact_index, scan_flags
+from scourhpc.parallel.kernels import classify, compact_index, fill_holes, scan_flags
 from scourhpc.parallel.pack import pack, unpack
 
 TAG_BASE = 100  # MPI tags: TAG_BASE + the field's index
-COMPACT_CHUNK = 1 << 18  # particles per chunk of the migration's compaction: a row buffer of <= 26 MB at 25 words
 COMPUTE_PASSES = ("neighbours", "stress", "rates", "dt", "integrate")
 
 
@@ -70,10 +69,7 @@ class Migration:
             # while the migrants travel: compact the stayers on the device
             t0 = time.perf_counter()
             if n_stay < n:
-                sidx = self.buf.scratch("stay_idx", wp.int32, n_stay)
-                if n_stay:
-                    wp.launch(compact_index, n, inputs=[stay, sscan, 0], outputs=[sidx], device=self.device)
-                self._compact(sidx, n_stay)
+                self._fill_holes(stay, sscan, n, n_stay)
             if self.buf.cuda:
                 wp.synchronize_device(self.device)
             t1 = time.perf_counter()
@@ -91,20 +87,23 @@ class Migration:
             st.n = n_stay + n_in
         self._expanded = False
 
-    def _compact(self, sidx: wp.array, n_stay: int) -> None:
-        """The stayers sidx[:n_stay] to slots [0, n_stay), every field at once, in place: chunks of rows (pack, then
-        unpack) in slot order. sidx increases with sidx[k] >= k, so a chunk reads only slots at or past its own
-        first one, which no earlier chunk wrote. Two launches per chunk where State.reorder takes two per field."""
+    def _fill_holes(self, stay: wp.array, sscan: wp.array, n: int, n_stay: int) -> None:
+        """The stayers into slots [0, n_stay), every field at once: the stayers past n_stay fill the holes below it
+        (leavers, halo copies), one row each, so the work is the holes' count, not n. The order changes; the next
+        cell sort restores it (its keys break ties by particle id, so the result is the same whatever the order)."""
         if n_stay == 0:
             return
         st = self.state
-        layout = self._layout("compact", [getattr(st, f) for f in st.fields])
-        k = min(n_stay, COMPACT_CHUNK)
-        rows = self.buf.scratch("compact_rows", wp.int32, k * layout.width)
-        for k0 in range(0, n_stay, k):
-            m = min(k, n_stay - k0)
-            pack(layout, sidx[k0:k0 + m], m, rows, self.device)
-            unpack(layout, rows, m, self.device, first=k0)
+        holes = self.buf.scratch("holes", wp.int32, n - n_stay)
+        movers = self.buf.scratch("movers", wp.int32, n - n_stay)
+        count = self.buf.scratch("holes:n", wp.int32, 1)
+        wp.launch(fill_holes, n, inputs=[stay, sscan, n_stay], outputs=[holes, movers, count], device=self.device)
+        m = int(count.numpy()[0])
+        if m:
+            layout = self._layout("compact", [getattr(st, f) for f in st.fields])
+            rows = self.buf.scratch("compact_rows", wp.int32, m * layout.width)
+            pack(layout, movers, m, rows, self.device)
+            unpack(layout, rows, m, self.device, slot=holes)
 
     # ------------------------------------------------------------------------------------ load balancing
     def _compute_time(self) -> float:

@@ -37,3 +37,26 @@ def test_unused_effect_code_leaves_the_water_scene_bit_identical():
     assert np.array_equal(unused["final"], base["final"])
     moved = e.row("delta-SPH off", "dambreak2d", ["physics.delta_sph=0.0"], 0.005, 3, "cpu")
     assert not np.array_equal(moved["final"], base["final"])  # the comparison sees a change of the physics
+
+
+def test_kernel_profile_tables_a_run(tmp_path):
+    """workflows/bench/kernel_profile.py: per-kernel seconds and launches of a real run, steps from its run.json."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "workflows" / "bench" / "kernel_profile.py"
+    run = tmp_path / "run"
+    r = subprocess.run([sys.executable, str(script), "--table", str(tmp_path), "--", "run", "dambreak2d",
+                        "--device", "cpu", "--no-progress", "--set", "scene.dx=0.005", "--end-time", "0.002",
+                        "--out", str(run)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    import json
+
+    steps = json.loads((run / "run.json").read_text())["steps"]
+    lines = (tmp_path / "kernels_rank0.txt").read_text().splitlines()
+    assert steps > 2 and lines[0].startswith(f"# rank 0: {steps} steps")
+    rows = {ln.split()[-1]: ln.split() for ln in lines[1:]}
+    rates = next(k for k in rows if "rates" in k)
+    assert int(rows[rates][2]) == 2 * steps  # two evaluations per predictor-corrector step
+    assert float(rows[rates][0]) > 0

@@ -46,7 +46,8 @@ def test_every_kernel_parameter_names_a_declared_field_or_a_model_constant():
     """Launches bind by name (kernels/passes.py launch): a parameter must be a declared field, a constant of the
     Model or the cell list, or a value the evaluation passes (decide)."""
     declared = {f.name for d in DECLARATIONS for f in d.fields}
-    known = declared | {"starts", "grid", "sim", "rows", "jtab", "decide"}
+    # decide, and the rates pass's halo skip (halos, ghost: kernels/evaluate.py), are passed by the evaluation
+    known = declared | {"starts", "grid", "sim", "rows", "jtab", "decide", "halos", "ghost"}
     passes = make_passes(resolve(load_scene("erodible_dambreak2d"))[0])
     for k in (passes.wall_ghosts, passes.stress, passes.rates, passes.plug_anchor, passes.plug_velocity):
         for a in k.adj.args:

@@ -3,6 +3,11 @@ bench_dambreak3d.py's DualSPHysics setting (item 1: h = 2 dx, alpha 0.02, CFL 0.
 3 layers; the row reports ms/step, particle-steps/s and wall seconds per simulated second) and effect_costs.py
 (item 4: the code of unused effects compiled in leaves a water scene's results bit for bit)."""
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from bench import bench_module
@@ -41,18 +46,12 @@ def test_unused_effect_code_leaves_the_water_scene_bit_identical():
 
 def test_kernel_profile_tables_a_run(tmp_path):
     """workflows/bench/kernel_profile.py: per-kernel seconds and launches of a real run, steps from its run.json."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
     script = Path(__file__).parents[1] / "workflows" / "bench" / "kernel_profile.py"
     run = tmp_path / "run"
     r = subprocess.run([sys.executable, str(script), "--table", str(tmp_path), "--", "run", "dambreak2d",
                         "--device", "cpu", "--no-progress", "--set", "scene.dx=0.005", "--end-time", "0.002",
                         "--out", str(run)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
-    import json
-
     steps = json.loads((run / "run.json").read_text())["steps"]
     lines = (tmp_path / "kernels_rank0.txt").read_text().splitlines()
     assert steps > 2 and lines[0].startswith(f"# rank 0: {steps} steps")

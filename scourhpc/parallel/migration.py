@@ -66,7 +66,7 @@ class Migration:
             rv = self.buf.get("i:rows", wp.int32, n_in * w).view(n_in * w)
             reqs = self.comm.post([(d, TAG_BASE, rows[so[d]:so[d + 1]]) for d in range(R) if counts[d]],
                                   [(s, TAG_BASE, rv[ro[s]:ro[s + 1]]) for s in range(R) if incoming[s]])
-            # while the migrants travel: compact the stayers on the device
+            # while the migrants travel: the stayers into slots [0, n_stay) on the device (one host read: the holes)
             t0 = time.perf_counter()
             if n_stay < n:
                 self._fill_holes(stay, sscan, n, n_stay)
